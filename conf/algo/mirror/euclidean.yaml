@@ -1,0 +1,2 @@
+# psi(x) = 1/2 ||x||_2^2: the mirror step is plain gradient descent.
+name: euclidean

@@ -1,0 +1,11 @@
+# VRMPO, Algorithm 2: a big batch opens each epoch (line 4), then m - 1 recursive steps (eq. 25/26).
+defaults:
+  - mirror: lp
+  - estimator: recursive
+name: vrmpo
+lr: 0.001
+gradient: reward_to_go  # full_return (eq. 25 as written) | reward_to_go (G(PO)MDP)
+big_batch: 16           # N1: trajectories of the big batch
+batch: 4                # N2: fresh trajectories per inner step
+inner_steps: 4          # m - 1 (Theorem 3 takes m - 1 = N2 ~ sqrt(N1))
+epoch_output: last      # last | uniform: theta_{k,t}, t ~ U{0..m} (Algorithm 2, line 8)

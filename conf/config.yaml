@@ -1,0 +1,20 @@
+# vrmpo-train: one env x one algo, trained for every member of the seeds x sweep.p x sweep.lr
+# grid in ONE compiled, vmapped program. Writes <run dir>/metrics.csv.
+defaults:
+  - env: short_corridor
+  - algo: vrmpo
+  - _self_
+  - override hydra/help: vrmpo
+
+seed: 0          # first seed; the run uses seed, seed+1, ..., seed+num_seeds-1
+num_seeds: 8     # vmapped seeds
+budget:
+  trajectories: 2000   # sampled trajectories per run; epochs = budget // trajectories per epoch
+sweep:           # in-process sweeps, all in one compile; null = the single algo value
+  p: null        # e.g. sweep.p=[1.5,2,3] (needs algo/mirror=lp)
+  lr: null       # e.g. sweep.lr=[0.001,0.01]
+
+hydra:
+  job:
+    name: vrmpo-train
+    chdir: false

@@ -1,0 +1,28 @@
+app_name: vrmpo-train
+header: |
+  vrmpo-train: mirror policy optimization (MPO) and variance-reduced MPO (VRMPO),
+  "Policy Optimization with Stochastic Mirror Descent". One call trains the whole
+  seeds x sweep.p x sweep.lr grid in one compiled JAX program and writes
+  <run dir>/metrics.csv (one row per seed, p, lr and iteration).
+footer: |
+  Examples:
+    vrmpo-train                                   # Short Corridor, VRMPO, 8 seeds
+    vrmpo-train algo=mpo algo.mirror.p=1.5 num_seeds=16
+    vrmpo-train algo=reinforce sweep.lr=[0.001,0.003,0.01]
+    vrmpo-train -m algo=mpo,vrmpo algo.mirror.p=1.5,2,3 seed=0,1
+    vrmpo-train hydra.run.dir=runs/demo
+  Use --hydra-help for Hydra's own flags (launchers, sweepers, output dirs).
+template: |
+  ${hydra.help.header}
+  == Config groups (group=option) ==
+  $APP_CONFIG_GROUPS
+
+  == Algorithms ==
+    vpg        monte_carlo estimator, full return R(tau) on every step (eq. 14)
+    reinforce  monte_carlo estimator, reward-to-go (G(PO)MDP)
+    mpo        running_mean estimator, Algorithm 1 (eq. 20-23)
+    vrmpo      recursive estimator, Algorithm 2 (eq. 25-26)
+
+  == Config (override any key: foo.bar=value) ==
+  $CONFIG
+  ${hydra.help.footer}

@@ -1,0 +1,33 @@
+"""A plain, non-editable install finds conf/ from any working directory."""
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def test_non_editable_install_runs_from_another_directory(tmp_path):
+    source = tmp_path / "src"
+    shutil.copytree(REPO, source, ignore=shutil.ignore_patterns(
+        ".git", ".venv", "results", "outputs", "multirun", "build", "*.egg-info", "__pycache__", ".whl"))
+    site = tmp_path / "site"
+    subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--target", str(site),
+                    str(source)], check=True, timeout=600)
+    shutil.rmtree(source)  # nothing may point back into a source tree
+    assert (site / "vrmpo" / "conf" / "config.yaml").is_file()
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    env = {**os.environ, "PYTHONPATH": str(site)}
+    where = subprocess.run([sys.executable, "-c", "import vrmpo.cli as c; print(c._conf_dir())"],
+                           cwd=elsewhere, env=env, capture_output=True, text=True, check=True)
+    assert where.stdout.strip() == str(site / "vrmpo" / "conf")
+    res = subprocess.run([str(site / "bin" / "vrmpo-train"), "algo=mpo", "num_seeds=1",
+                          "budget.trajectories=10", "hydra.run.dir=out"],
+                         cwd=elsewhere, env=env, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    assert pd.read_csv(elsewhere / "out" / "metrics.csv").algo.unique().tolist() == ["mpo"]

@@ -1,0 +1,87 @@
+"""The shared loop: presets, the vmapped grid against lone runs, the CSV schema, learning."""
+
+import jax
+import numpy as np
+import pandas as pd
+import pytest
+
+from vrmpo import train
+from vrmpo.envs.short_corridor import OPTIMAL_VALUE
+
+ALGOS = ["vpg", "reinforce", "mpo", "vrmpo"]
+HARD_START = "env.policy.init_theta=[-1.4722,1.4722]"  # p_right = 0.05, v = -82
+QUIET = dict(echo=lambda line: None)
+
+
+@pytest.mark.parametrize("algo", ALGOS)
+def test_each_preset_composes_and_runs(algo, run_config, tmp_path):
+    run = run_config(f"algo={algo}", "num_seeds=2", "budget.trajectories=48")
+    frame = train.run(run, tmp_path, **QUIET)
+    static = run.static()
+    assert len(frame) == 2 * static.epochs * static.steps_per_epoch
+    assert {"env", "algo", "estimator", "gradient", "mirror", "p", "lr", "seed", "iteration",
+            "trajectories", "env_steps", "return_mean", "value_exact"} <= set(frame.columns)
+    assert frame.algo.unique().tolist() == [algo]
+    assert np.isfinite(frame[["return_mean", "value_exact"]].to_numpy()).all()
+    assert frame.trajectories.max() <= 48
+    on_disk = pd.read_csv(tmp_path / "metrics.csv")
+    pd.testing.assert_frame_equal(on_disk, frame, check_dtype=False, rtol=1e-6)
+
+
+@pytest.mark.parametrize("algo, extra", [("vpg", ()), ("reinforce", ()), ("mpo", ("sweep.p=[1.5,3]",)),
+                                         ("vrmpo", ("sweep.p=[1.5,3]",)),
+                                         ("vrmpo", ("sweep.p=[1.5,3]", "algo.epoch_output=uniform"))])
+def test_lone_seed_equals_its_member_of_the_vmapped_grid(algo, extra, run_config, tmp_path):
+    grid = train.run(run_config(f"algo={algo}", "num_seeds=5", "budget.trajectories=120", *extra),
+                     tmp_path / "grid", **QUIET)
+    p = ["algo.mirror.p=3"] if extra else []
+    alone = train.run(run_config(f"algo={algo}", "seed=3", "num_seeds=1", "budget.trajectories=120", *p,
+                                 *extra[1:]), tmp_path / "alone", **QUIET)
+    member = grid[(grid.seed == 3) & (grid.p == (3.0 if extra else 2.0))].reset_index(drop=True)
+    # The sampled episodes are identical; J(theta) agrees to float32 rounding of batched kernels.
+    np.testing.assert_array_equal(member.return_mean, alone.return_mean)
+    np.testing.assert_array_equal(member.env_steps, alone.env_steps)
+    np.testing.assert_allclose(member.value_exact, alone.value_exact, rtol=1e-5)
+
+
+def test_counts_are_cumulative_samples(run_config, tmp_path):
+    run = run_config("algo=vrmpo", "num_seeds=1", "budget.trajectories=100", "algo.big_batch=10",
+                     "algo.batch=3", "algo.inner_steps=2")
+    frame = train.run(run, tmp_path, **QUIET)
+    assert frame.trajectories.tolist()[:6] == [10, 13, 16, 26, 29, 32]  # N1, then N2 per inner step
+    assert frame.trajectories.max() == 96  # 6 whole epochs of 16 fit in the budget of 100
+    steps = frame.env_steps.to_numpy()
+    assert (np.diff(steps) > 0).all()
+    lengths = frame.length_mean.to_numpy() * np.diff(np.concatenate([[0], frame.trajectories]))
+    np.testing.assert_allclose(steps, np.cumsum(lengths), rtol=1e-6)
+
+
+def test_sweep_grid_is_one_program(run_config):
+    run = run_config("algo=mpo", "num_seeds=3", "sweep.p=[1.5,2,3]", "sweep.lr=[0.0001,0.0003]",
+                     "budget.trajectories=20")
+    grid = train.make_grid(run)
+    assert len(grid) == 18
+    fn, static = train.build(run)
+    out = jax.jit(jax.vmap(fn))(grid.keys(), grid.hparams())
+    assert out["return_mean"].shape == (18, static.epochs * static.steps_per_epoch)
+    assert sorted(set(zip(grid.p.tolist(), grid.lr.tolist()))) == sorted(
+        (p, lr) for p in np.float32([1.5, 2, 3]).tolist() for lr in np.float32([1e-4, 3e-4]).tolist())
+
+
+@pytest.mark.parametrize("algo", ["reinforce", "vrmpo"])
+def test_learns_from_the_hard_start(algo, run_config, tmp_path):
+    frame = train.run(run_config(f"algo={algo}", HARD_START, "num_seeds=4", "budget.trajectories=1000"),
+                      tmp_path, **QUIET)
+    first = frame[frame.iteration == 1].value_exact.mean()
+    last = frame[frame.iteration == frame.iteration.max()].value_exact.mean()
+    assert first < -80
+    assert last > -16, last  # within a few steps of the optimum, -11.657
+    assert last <= OPTIMAL_VALUE + 1e-4
+
+
+def test_uniform_epoch_output_changes_the_iterates(run_config, tmp_path):
+    base = ("algo=vrmpo", "num_seeds=1", "budget.trajectories=200", HARD_START)
+    last = train.run(run_config(*base), tmp_path / "a", **QUIET)
+    uniform = train.run(run_config(*base, "algo.epoch_output=uniform"), tmp_path / "b", **QUIET)
+    np.testing.assert_array_equal(last.value_exact[:5], uniform.value_exact[:5])  # same first epoch
+    assert not np.allclose(last.value_exact, uniform.value_exact)

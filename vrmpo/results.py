@@ -1,0 +1,59 @@
+"""Metrics to tidy DataFrames, atomic CSV writes, and reading many runs back."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+METRICS_FILE = "metrics.csv"
+
+
+def tidy(metrics: dict[str, np.ndarray], grid: dict[str, np.ndarray], constants: dict[str, object],
+         trajectories_per_iteration: np.ndarray) -> pd.DataFrame:
+    """One row per (grid member, iteration).
+
+    ``metrics`` arrays are [G, T] (``steps`` among them), ``grid`` columns are
+    [G], ``trajectories_per_iteration`` is [T]. Adds the cumulative sample
+    counts ``trajectories`` and ``env_steps``, the paper's x-axis.
+    """
+    num_runs, num_iters = next(iter(metrics.values())).shape
+    columns = {k: np.repeat(np.asarray(v), num_iters) for k, v in grid.items()}
+    columns["iteration"] = np.tile(np.arange(1, num_iters + 1), num_runs)
+    columns["trajectories"] = np.tile(np.cumsum(trajectories_per_iteration), num_runs)
+    columns["env_steps"] = np.cumsum(np.asarray(metrics["steps"], np.int64), axis=1).reshape(-1)
+    for k, v in metrics.items():
+        if k != "steps":
+            columns[k] = np.asarray(v).reshape(-1)
+    frame = pd.DataFrame(columns)
+    for i, (k, v) in enumerate(constants.items()):
+        frame.insert(i, k, v)
+    return frame
+
+
+def write_csv(frame: pd.DataFrame, path: str | os.PathLike) -> Path:
+    """Writes ``frame`` to ``path`` atomically: a temporary file beside it, then a rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", newline="") as f:
+            frame.to_csv(f, index=False, float_format="%.7g")
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def read_runs(root: str | os.PathLike) -> pd.DataFrame:
+    """Concatenates every ``metrics.csv`` under ``root``."""
+    files = sorted(Path(root).rglob(METRICS_FILE))
+    if not files:
+        raise FileNotFoundError(f"no {METRICS_FILE} under {root}")
+    return pd.concat([pd.read_csv(f) for f in files], ignore_index=True)

@@ -1,0 +1,97 @@
+"""``build(run) -> (train, grid)`` and ``run(run, out_dir)``: vmap over the seeds x p x lr grid, jit once."""
+
+from __future__ import annotations
+
+import itertools
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pandas as pd
+
+from vrmpo import envs, policies
+from vrmpo.algos import pg
+from vrmpo.config import ConfigError, RunConfig
+from vrmpo.results import METRICS_FILE, tidy, write_csv
+
+
+@dataclass(frozen=True)
+class Grid:
+    """The flattened seeds x p x lr grid: G members, each a key and HParams."""
+
+    seeds: np.ndarray  # [G] int
+    p: np.ndarray  # [G] float32
+    lr: np.ndarray  # [G] float32
+    gamma: float
+
+    def __len__(self) -> int:
+        return len(self.seeds)
+
+    def keys(self) -> jax.Array:
+        return jax.vmap(jax.random.key)(jnp.asarray(self.seeds))  # [G] typed keys
+
+    def hparams(self) -> pg.HParams:
+        return pg.HParams(jnp.asarray(self.lr), jnp.asarray(self.p),
+                          jnp.full(len(self), self.gamma, jnp.float32))
+
+
+def make_grid(run: RunConfig) -> Grid:
+    rows = list(itertools.product(run.seeds, run.sweep_p, run.sweep_lr))
+    seeds, p, lr = (np.asarray(c) for c in zip(*rows))
+    return Grid(seeds.astype(np.int64), p.astype(np.float32), lr.astype(np.float32), run.env.gamma)
+
+
+def build(run: RunConfig):
+    """Returns (train, static): the pure ``train(key, hparams) -> metrics`` and its Static part."""
+    env = envs.make(run.env.name)
+    try:
+        policy = policies.make(run.env.policy, env, **run.env.policy_options)
+    except (TypeError, ValueError) as e:
+        raise ConfigError(f"env.policy: {e}") from None
+    exact = getattr(env, "exact_objective", None) if run.env.policy == "linear_softmax" else None
+    static = run.static()
+    return pg.make_train(static, env, policy, exact), static
+
+
+def run(run: RunConfig, out_dir: str | Path, echo=print) -> pd.DataFrame:
+    """Trains the whole grid in one compiled program and writes ``out_dir/metrics.csv``."""
+    train, static = build(run)
+    grid = make_grid(run)
+    start = time.perf_counter()
+    echo(f"compiling {run.env.name}/{run.algo.name}: {len(grid)} runs "
+         f"({run.num_seeds} seeds x {len(run.sweep_p)} p x {len(run.sweep_lr)} lr), "
+         f"{static.epochs * static.steps_per_epoch} iterations each")
+    compiled = jax.jit(jax.vmap(train)).lower(grid.keys(), grid.hparams()).compile()
+    compile_s = time.perf_counter() - start
+    metrics = jax.device_get(jax.block_until_ready(compiled(grid.keys(), grid.hparams())))
+    run_s = time.perf_counter() - start - compile_s
+    frame = to_frame(run, static, grid, metrics)
+    path = write_csv(frame, Path(out_dir) / METRICS_FILE)
+    echo(summary(run, frame, compile_s, run_s, path))
+    return frame
+
+
+def to_frame(run: RunConfig, static: pg.Static, grid: Grid, metrics) -> pd.DataFrame:
+    a = run.algo
+    constants = {"env": run.env.name, "algo": a.name, "estimator": a.estimator, "gradient": a.gradient,
+                 "mirror": a.mirror}
+    columns = {"p": grid.p, "lr": grid.lr, "seed": grid.seeds}
+    frame = tidy({k: np.asarray(v) for k, v in metrics.items()}, columns, constants,
+                 static.trajectories_per_iteration())
+    frame.insert(frame.columns.get_loc("seed"), "gamma", run.env.gamma)
+    return frame
+
+
+def summary(run: RunConfig, frame: pd.DataFrame, compile_s: float, run_s: float, path) -> str:
+    """One line: the final-window value over the runs, the budget, the timings and the CSV."""
+    last = frame[frame.iteration > 0.9 * frame.iteration.max()]
+    value = "value_exact" if "value_exact" in frame else "return_mean"
+    finals = last.groupby(["seed", "p", "lr"])[value].mean()
+    ok = finals[np.isfinite(finals)]
+    failed = f" ({len(finals) - len(ok)} runs non-finite, left out)" if len(ok) < len(finals) else ""
+    return (f"{run.env.name}/{run.algo.name}: {value} over the last 10% = {ok.mean():.3f} "
+            f"+- {ok.std(ddof=0):.3f} across {len(ok)} runs{failed}, {int(frame.trajectories.max())} "
+            f"trajectories each; compile {compile_s:.1f}s, run {run_s:.1f}s -> {path}")
