@@ -14,15 +14,12 @@ is never credited early.
 import sys
 from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-
-from vrmpo.envs.short_corridor import OPTIMAL_VALUE  # noqa: E402
-from vrmpo.results import read_runs  # noqa: E402
+from vrmpo.envs.short_corridor import OPTIMAL_VALUE
+from vrmpo.results import read_runs
 
 ALGOS = ["vpg", "reinforce", "mpo", "vrmpo"]
 STARTS = {"paper": "paper start, theta_0 ~ U[-0.5, 0.5]^2", "hard": "hard start, p_right = 0.05"}
@@ -52,6 +49,7 @@ def count(x: float) -> str:
 
 
 def main(runs_dir: str, out_dir: str) -> None:
+    plt.switch_backend("Agg")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     frames = []

@@ -15,7 +15,8 @@ SMALL = ["num_seeds=2", "budget.trajectories=40"]
 
 
 def cli(*args, cwd, timeout=300):
-    return subprocess.run([*CLI, *args], cwd=cwd, capture_output=True, text=True, timeout=timeout)
+    return subprocess.run([*CLI, *args], cwd=cwd, capture_output=True, text=True, timeout=timeout,
+                          check=False)
 
 
 def test_run_writes_csv_config_and_summary(tmp_path):

@@ -76,7 +76,7 @@ def test_estimators_chain_with_optax_and_jit():
         tx = optax.chain(estimators.make(name), mirror_descent(0.1, lp(1.5)))
 
         @jax.jit
-        def step(theta, state):
+        def step(theta, state, tx=tx):
             updates, state = tx.update(exact_grad(theta), state, theta, grad_fn=exact_grad, refresh=False)
             return optax.apply_updates(theta, updates), state
 

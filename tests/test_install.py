@@ -28,6 +28,6 @@ def test_non_editable_install_runs_from_another_directory(tmp_path):
     assert where.stdout.strip() == str(site / "vrmpo" / "conf")
     res = subprocess.run([str(site / "bin" / "vrmpo-train"), "algo=mpo", "num_seeds=1",
                           "budget.trajectories=10", "hydra.run.dir=out"],
-                         cwd=elsewhere, env=env, capture_output=True, text=True, timeout=300)
+                         cwd=elsewhere, env=env, capture_output=True, text=True, timeout=300, check=False)
     assert res.returncode == 0, res.stderr
     assert pd.read_csv(elsewhere / "out" / "metrics.csv").algo.unique().tolist() == ["mpo"]

@@ -23,7 +23,7 @@ def theta_for(p_right):
     (2, sc.RIGHT, sc.GOAL), (2, sc.LEFT, 1),
 ])
 def test_transitions(start, action, nxt):
-    obs, state, reward, terminated = ENV.step(jax.random.key(0), sc.State(jnp.int32(start)), jnp.int32(action))
+    _, state, reward, terminated = ENV.step(jax.random.key(0), sc.State(jnp.int32(start)), jnp.int32(action))
     assert int(state.position) == nxt
     assert float(reward) == -1.0
     assert bool(terminated) == (nxt == sc.GOAL)
@@ -81,7 +81,7 @@ def test_reward_to_go_is_less_noisy_than_full_return():
     spread = {}
     for gradient in ["full_return", "reward_to_go"]:
         w = step_weights(traj, 1.0, gradient)
-        g = jax.vmap(lambda i: jax.grad(surrogate_loss)(
+        g = jax.vmap(lambda i, w=w: jax.grad(surrogate_loss)(
             theta, POLICY, Trajectories(*(x[i][None] for x in traj)), w[i][None]))(jnp.arange(2000))
         spread[gradient] = float(g.std(0).sum())
     assert spread["reward_to_go"] < spread["full_return"]

@@ -10,7 +10,7 @@ from vrmpo.envs.short_corridor import OPTIMAL_VALUE
 
 ALGOS = ["vpg", "reinforce", "mpo", "vrmpo"]
 HARD_START = "env.policy.init_theta=[-1.4722,1.4722]"  # p_right = 0.05, v = -82
-QUIET = dict(echo=lambda line: None)
+QUIET = {"echo": lambda line: None}
 
 
 @pytest.mark.parametrize("algo", ALGOS)

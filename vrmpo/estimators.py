@@ -16,7 +16,8 @@ is ``optax.chain(estimator, mirror.mirror_descent(lr, psi))``.
 
 from __future__ import annotations
 
-from typing import Callable, NamedTuple
+from collections.abc import Callable
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp

@@ -21,7 +21,8 @@ the loss -J (Beck & Teboulle 2003).
 
 from __future__ import annotations
 
-from typing import Callable, NamedTuple
+from collections.abc import Callable
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp

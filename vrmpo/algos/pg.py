@@ -12,8 +12,9 @@ every iteration is one batch of N1 trajectories, as REINFORCE, VPG and MPO use.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable, NamedTuple
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
