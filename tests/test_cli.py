@@ -46,12 +46,12 @@ def test_help_lists_groups_and_options(tmp_path):
     res = cli("--help", cwd=tmp_path)
     assert res.returncode == 0
     for line in ["algo: mpo, reinforce, vpg, vrmpo", "algo/estimator: monte_carlo, recursive, running_mean",
-                 "algo/mirror: euclidean, lp", "env: short_corridor"]:
+                 "algo/mirror: euclidean, lp", "env: acrobot, cartpole, mountain_car, short_corridor"]:
         assert line in res.stdout
 
 
 BAD = [
-    (["env=atari"], "env=atari is unknown; choose from short_corridor"),
+    (["env=atari"], "env=atari is unknown; choose from acrobot, cartpole, mountain_car, short_corridor"),
     (["algo=ppo"], "algo=ppo is unknown; choose from mpo, reinforce, vpg, vrmpo"),
     (["algo.mirror.p=1"], "algo.mirror.p must be > 1.0"),
     (["algo.mirror.p=0.5"], "algo.mirror.p must be > 1.0"),

@@ -85,3 +85,14 @@ def test_uniform_epoch_output_changes_the_iterates(run_config, tmp_path):
     uniform = train.run(run_config(*base, "algo.epoch_output=uniform"), tmp_path / "b", **QUIET)
     np.testing.assert_array_equal(last.value_exact[:5], uniform.value_exact[:5])  # same first epoch
     assert not np.allclose(last.value_exact, uniform.value_exact)
+
+
+@pytest.mark.parametrize("env", ["cartpole", "acrobot", "mountain_car"])
+@pytest.mark.parametrize("algo", ALGOS)
+def test_every_algo_runs_on_classic_control(env, algo, run_config, tmp_path):
+    run = run_config(f"env={env}", f"algo={algo}", "num_seeds=2", "budget.trajectories=32")
+    frame = train.run(run, tmp_path, **QUIET)
+    assert "value_exact" not in frame  # no closed form off the Short Corridor
+    assert np.isfinite(frame.return_mean).all()
+    assert (frame.length_mean <= run.env.horizon).all()
+    assert set(frame.gamma) == {0.99}

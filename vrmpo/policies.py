@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from typing import NamedTuple
 
@@ -10,7 +11,7 @@ import jax.numpy as jnp
 
 
 class Policy(NamedTuple):
-    init: Callable[[jax.Array], jax.Array]  # key -> params
+    init: Callable[[jax.Array], object]  # key -> params pytree
     logits: Callable[[jax.Array, jax.Array], jax.Array]  # (params, obs [*obs_shape]) -> [num_actions]
 
 
@@ -32,7 +33,33 @@ def linear_softmax(env, init_scale: float = 0.5, init_theta: Sequence[float] | N
     return Policy(init, lambda theta, obs: env.features(obs) @ theta)
 
 
-POLICIES: dict[str, Callable[..., Policy]] = {"linear_softmax": linear_softmax}
+def mlp(env, hidden: Sequence[int] = (200, 100), final_scale: float = 0.01) -> Policy:
+    """A ReLU MLP with a softmax over ``env.num_actions`` (the paper's 200-100 net, D.1).
+
+    Params are a list of (W [in, out], b [out]) pairs. Weights are LeCun-normal;
+    the last layer is scaled by ``final_scale`` so the first policy is near uniform.
+    """
+    sizes = [int(math.prod(env.obs_shape)), *hidden, env.num_actions]
+
+    def init(key):
+        keys = jax.random.split(key, len(sizes) - 1)
+        layers = []
+        for i, (k, n_in, n_out) in enumerate(zip(keys, sizes[:-1], sizes[1:])):
+            w = jax.random.normal(k, (n_in, n_out)) / math.sqrt(n_in)
+            layers.append((w * (final_scale if i == len(sizes) - 2 else 1.0), jnp.zeros(n_out)))
+        return layers
+
+    def logits(params, obs):
+        x = obs.reshape(-1)
+        for w, b in params[:-1]:
+            x = jax.nn.relu(x @ w + b)
+        w, b = params[-1]
+        return x @ w + b
+
+    return Policy(init, logits)
+
+
+POLICIES: dict[str, Callable[..., Policy]] = {"linear_softmax": linear_softmax, "mlp": mlp}
 
 
 def make(name: str, env, **options) -> Policy:

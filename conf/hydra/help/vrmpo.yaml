@@ -11,6 +11,7 @@ footer: |
     vrmpo-train algo=reinforce sweep.lr=[0.001,0.003,0.01]
     vrmpo-train -m algo=mpo,vrmpo algo.mirror.p=1.5,2,3 seed=0,1
     vrmpo-train hydra.run.dir=runs/demo
+    vrmpo-train env=cartpole algo=vrmpo algo.lr=0.01
   Use --hydra-help for Hydra's own flags (launchers, sweepers, output dirs).
 template: |
   ${hydra.help.header}

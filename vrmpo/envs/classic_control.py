@@ -1,0 +1,31 @@
+"""Classic control from gymnax: CartPole-v1, Acrobot-v1 and MountainCar-v0 (paper Section 6.1, D.1).
+
+``GymnaxEnv`` calls gymnax's ``reset_env`` / ``step_env``, which neither
+auto-reset nor apply the time limit; the rollout horizon (500, 500 and 200
+steps, Gym's limits) does the truncation, so terminated and truncated stay apart.
+Transitions are tested against gymnasium's from the same states.
+"""
+
+from __future__ import annotations
+
+import gymnax
+import jax
+import jax.numpy as jnp
+
+
+class GymnaxEnv:
+    """Pure reset/step over one gymnax environment with its default parameters."""
+
+    def __init__(self, gymnax_id: str):
+        self.gymnax_id = gymnax_id
+        self._env, self._params = gymnax.make(gymnax_id)
+        self.num_actions = int(self._env.action_space(self._params).n)
+        self.obs_shape = tuple(self._env.observation_space(self._params).shape)
+
+    def reset(self, key: jax.Array):
+        return self._env.reset_env(key, self._params)
+
+    def step(self, key: jax.Array, state, action: jax.Array):
+        """Returns (obs, state, reward, terminated); the time limit is left to the rollout."""
+        obs, state, reward, terminated, _ = self._env.step_env(key, state, action, self._params)
+        return obs, state, jnp.asarray(reward, jnp.float32), terminated
