@@ -86,3 +86,11 @@ def test_killed_run_leaves_no_csv(tmp_path):
     assert proc.returncode == -signal.SIGKILL
     assert (out / ".hydra").is_dir()
     assert not [p.name for p in Path(out).rglob("*") if "metrics" in p.name or p.suffix == ".tmp"]
+
+
+def test_bad_policy_width_is_one_line(tmp_path):
+    res = cli("env=cartpole", "env.policy.hidden=[200,abc]", f"hydra.run.dir={tmp_path / 'out'}", cwd=tmp_path)
+    assert res.returncode == 2
+    assert res.stderr.strip().splitlines() == [
+        "vrmpo-train: error: env.policy: hidden must be a list of positive integers, got [200, 'abc']"]
+    assert not list(tmp_path.rglob("*.csv"))

@@ -39,6 +39,8 @@ def mlp(env, hidden: Sequence[int] = (200, 100), final_scale: float = 0.01) -> P
     Params are a list of (W [in, out], b [out]) pairs. Weights are LeCun-normal;
     the last layer is scaled by ``final_scale`` so the first policy is near uniform.
     """
+    if not all(isinstance(h, int) and not isinstance(h, bool) and h > 0 for h in hidden):
+        raise ValueError(f"hidden must be a list of positive integers, got {list(hidden)}")
     sizes = [int(math.prod(env.obs_shape)), *hidden, env.num_actions]
 
     def init(key):

@@ -17,7 +17,6 @@ class GymnaxEnv:
     """Pure reset/step over one gymnax environment with its default parameters."""
 
     def __init__(self, gymnax_id: str):
-        self.gymnax_id = gymnax_id
         self._env, self._params = gymnax.make(gymnax_id)
         self.num_actions = int(self._env.action_space(self._params).n)
         self.obs_shape = tuple(self._env.observation_space(self._params).shape)
