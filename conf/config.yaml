@@ -3,6 +3,7 @@
 defaults:
   - env: short_corridor
   - algo: vrmpo
+  - optional tuned: ${env}_${algo}   # per (env, algo) settings that learn, e.g. tuned/cartpole_mpo.yaml
   - _self_
   - override hydra/help: vrmpo
 

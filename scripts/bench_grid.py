@@ -30,7 +30,7 @@ def config(algo, trajectories, *overrides):
 
 def timed_run(run):
     """(compile seconds, run seconds) of one jit(vmap(train)) over the run's grid."""
-    fn, _ = train.build(run)
+    fn, _, _ = train.build(run)
     grid = train.make_grid(run)
     t0 = time.perf_counter()
     compiled = jax.jit(jax.vmap(fn)).lower(grid.keys(), grid.hparams()).compile()

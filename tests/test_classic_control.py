@@ -8,7 +8,7 @@ import pytest
 from gymnax.environments.classic_control import acrobot, cartpole, mountain_car
 
 from vrmpo import envs, policies
-from vrmpo.rollout import rollout
+from vrmpo.rollout import policy_gradient, rollout, step_weights, surrogate_loss
 
 
 # name -> (gymnasium id, gymnax state from gymnasium's state vector)
@@ -78,3 +78,18 @@ def test_mlp_shapes_and_near_uniform_start():
     assert [w.shape for w, _ in params] == [(6, 200), (200, 100), (100, 3)]
     probs = jax.nn.softmax(policy.logits(params, jnp.ones(6)))
     assert float(jnp.max(jnp.abs(probs - 1 / 3))) < 0.05
+
+
+@pytest.mark.parametrize("chunk", [7, 64, 500])
+def test_chunked_policy_gradient_equals_the_full_gradient(chunk):
+    """Skipping the chunks after the longest episode loses nothing, whatever the chunk size."""
+    env = envs.make("cartpole")
+    policy = policies.mlp(env, hidden=(16, 8), final_scale=1.0)
+    params = policy.init(jax.random.key(3))
+    traj = rollout(jax.random.key(4), env, policy, params, 6, 500)
+    assert float(traj.mask.sum(1).max()) < 500  # the loop stopped early
+    weights = step_weights(traj, 0.99, "reward_to_go")
+    full = jax.grad(surrogate_loss)(params, policy, traj, weights)
+    chunked = policy_gradient(params, policy, traj, weights, chunk=chunk)
+    for a, b in zip(jax.tree.leaves(full), jax.tree.leaves(chunked)):
+        np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-5)

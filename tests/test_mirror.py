@@ -126,3 +126,33 @@ def test_step_minimises_the_linearised_bregman_objective():
 def test_unknown_mirror_lists_choices():
     with pytest.raises(KeyError, match="euclidean"):
         mirror.make("kl")
+
+
+@pytest.mark.parametrize("p", [1.1, 1.5, 2.0, 3.0, 5.0])
+@pytest.mark.parametrize("lr", [1e-3, 0.1])
+def test_normalised_step_has_euclidean_length_lr(p, lr):
+    theta = random_tree(jax.random.key(3))
+    for scale in [1e-4, 1.0, 1e4]:  # the gradient's scale must not matter
+        g = jax.tree.map(lambda x, scale=scale: scale * x, random_tree(jax.random.key(4)))
+        step, _ = mirror.mirror_descent(lr, mirror.lp(p), "normalised").update(g, optax.EmptyState(), theta)
+        np.testing.assert_allclose(float(jnp.linalg.norm(flat(step))), lr, rtol=1e-3)
+        if lr < 0.1 and p > 2:
+            continue  # the dual move, alpha*G, is below float32's resolution of grad_psi(theta) here
+        # Still a mirror step: grad_psi(theta + step) - grad_psi(theta) is parallel to -G.
+        m = mirror.lp(p)
+        dual_move = flat(m.grad_psi(optax.apply_updates(theta, step))) - flat(m.grad_psi(theta))
+        cosine = -jnp.dot(dual_move, flat(g)) / (jnp.linalg.norm(dual_move) * jnp.linalg.norm(flat(g)))
+        assert float(cosine) > 0.999, (p, scale, float(cosine))
+
+
+def test_normalised_euclidean_step_is_normalised_gradient_descent():
+    theta, g = random_tree(jax.random.key(5)), random_tree(jax.random.key(6))
+    step, _ = mirror.mirror_descent(0.05, mirror.euclidean(), "normalised").update(g, optax.EmptyState(), theta)
+    np.testing.assert_allclose(flat(step), -0.05 * flat(g) / jnp.linalg.norm(flat(g)), atol=1e-6)  # theta + step - theta rounds
+
+
+def test_normalised_step_of_a_zero_gradient_is_zero():
+    theta = random_tree(jax.random.key(7))
+    zero = jax.tree.map(jnp.zeros_like, theta)
+    step, _ = mirror.mirror_descent(0.1, mirror.lp(3.0), "normalised").update(zero, optax.EmptyState(), theta)
+    assert float(jnp.max(jnp.abs(flat(step)))) < 1e-6

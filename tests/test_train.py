@@ -61,7 +61,7 @@ def test_sweep_grid_is_one_program(run_config):
                      "budget.trajectories=20")
     grid = train.make_grid(run)
     assert len(grid) == 18
-    fn, static = train.build(run)
+    fn, _, static = train.build(run)
     out = jax.jit(jax.vmap(fn))(grid.keys(), grid.hparams())
     assert out["return_mean"].shape == (18, static.epochs * static.steps_per_epoch)
     assert sorted(set(zip(grid.p.tolist(), grid.lr.tolist()))) == sorted(
@@ -96,3 +96,52 @@ def test_every_algo_runs_on_classic_control(env, algo, run_config, tmp_path):
     assert np.isfinite(frame.return_mean).all()
     assert (frame.length_mean <= run.env.horizon).all()
     assert set(frame.gamma) == {0.99}
+
+
+def test_train_grid_with_progress_equals_vmapped_train(run_config):
+    run = run_config("env=cartpole", "algo=vrmpo", "num_seeds=2", "sweep.p=[1.5,3]", "budget.trajectories=320",
+                     "env.policy.hidden=[16]")
+    fn, train_grid, static = train.build(run)
+    grid = train.make_grid(run)
+    reports = []
+    grid_out = jax.jit(lambda k, h: train_grid(k, h, reports.append))(grid.keys(), grid.hparams())
+    alone = jax.jit(jax.vmap(fn))(grid.keys(), grid.hparams())
+    np.testing.assert_array_equal(grid_out["steps"], alone["steps"])
+    np.testing.assert_allclose(grid_out["return_mean"], alone["return_mean"])
+    # One report per epoch below 20 epochs (about 20 above), in order, with cumulative env steps.
+    assert len(reports) == static.epochs == 10
+    epochs = [int(r.epoch) for r in reports]
+    assert epochs == sorted(epochs) and epochs[-1] == static.epochs
+    per_run = np.asarray(grid_out["steps"]).reshape(len(grid), static.epochs, -1).sum(-1).cumsum(-1)
+    for r in reports:
+        np.testing.assert_array_equal(r.env_steps, per_run[:, int(r.epoch) - 1])
+
+
+def test_progress_lines_are_printed(run_config, tmp_path):
+    lines = []
+    train.run(run_config("algo=mpo", "num_seeds=2", "budget.trajectories=400"), tmp_path, echo=lines.append)
+    progress = [ln for ln in lines if ln.lstrip().startswith("iteration")]
+    assert len(progress) == 20
+    assert progress[-1].lstrip().startswith("iteration 400/400 (100%)")
+    assert "env steps" in progress[-1] and "latest return" in progress[-1]
+
+
+def test_cartpole_defaults_are_the_tuned_ones(run_config):
+    mpo = run_config("env=cartpole", "algo=mpo").algo
+    assert (mpo.step_size, mpo.lr, mpo.big_batch) == ("normalised", 0.002, 1)
+    assert run_config("env=cartpole", "algo=vrmpo").algo.step_size == "normalised"
+    corridor = run_config("algo=mpo").algo  # no tuned file: the algo's own defaults
+    assert (corridor.step_size, corridor.lr) == ("fixed", 0.0003)
+    assert run_config("env=cartpole", "algo=mpo", "algo.lr=0.01").algo.lr == 0.01  # the command line wins
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("algo", ["mpo", "vrmpo"])
+def test_defaults_learn_cartpole(algo, run_config, tmp_path):
+    """Far above the uniform policy's ~22 within 600 trajectories (4 seeds)."""
+    frame = train.run(run_config("env=cartpole", f"algo={algo}", "num_seeds=4", "budget.trajectories=600"),
+                      tmp_path, **QUIET)
+    first = frame[frame.trajectories <= 60].return_mean.mean()
+    last = frame[frame.trajectories > 480].return_mean.mean()
+    assert first < 40, first
+    assert last > 100, last

@@ -6,6 +6,7 @@ stderr and exit status 2; nothing is trained and no CSV is written.
 
 from __future__ import annotations
 
+import logging
 import os
 import re
 import sys
@@ -17,7 +18,7 @@ from hydra.errors import HydraException
 from omegaconf import DictConfig
 from omegaconf.errors import OmegaConfBaseException
 
-from vrmpo.config import ConfigError, from_hydra
+from vrmpo.launch import share_machine
 
 
 def _conf_dir() -> str:
@@ -33,7 +34,12 @@ class _Abort(BaseException):
 
 @hydra.main(config_path=_conf_dir(), config_name="config", version_base="1.3")
 def _app(cfg: DictConfig) -> None:
-    from vrmpo import train  # jax loads only once the config is valid
+    logging.getLogger("jax._src.xla_bridge").setLevel(logging.WARNING)  # Hydra's job logging is INFO
+    cores = share_machine()  # before JAX starts: gymnax and the envs initialise it on import
+    if cores is not None:
+        print(f"joblib worker {os.getpid()}: CPU cores {list(cores)}, no GPU preallocation")
+    from vrmpo import train
+    from vrmpo.config import ConfigError, from_hydra
 
     try:
         run = from_hydra(cfg)

@@ -41,6 +41,7 @@ class AlgoConfig:
     batch: int
     inner_steps: int
     epoch_output: str
+    step_size: str
 
 
 @dataclass(frozen=True)
@@ -66,7 +67,7 @@ class RunConfig:
                 f"budget.trajectories={self.trajectories} is below one epoch of {per_epoch} trajectories "
                 f"(algo.big_batch + algo.inner_steps * algo.batch)")
         return Static(a.estimator, a.gradient, a.mirror, epochs, a.big_batch, a.batch,
-                      a.inner_steps, a.epoch_output, self.env.horizon)
+                      a.inner_steps, a.epoch_output, self.env.horizon, a.step_size)
 
 
 def _describe(value) -> str:
@@ -131,6 +132,7 @@ def from_hydra(cfg: DictConfig) -> RunConfig:
         batch=_number(cfg, "algo.batch", int, low=1),
         inner_steps=inner_steps,
         epoch_output=_choice(cfg, "algo.epoch_output", EPOCH_OUTPUTS),
+        step_size=_choice(cfg, "algo.step_size", mirror.STEP_SIZES),
     )
     if mirror_name != "lp" and OmegaConf.select(cfg, "sweep.p") is not None:
         raise ConfigError(f"sweep.p needs algo/mirror=lp, but algo/mirror={mirror_name}")

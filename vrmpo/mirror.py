@@ -101,13 +101,54 @@ def make(name: str, p=None) -> MirrorMap:
     return lp(p) if name == "lp" else MIRRORS[name]()
 
 
-def mirror_descent(learning_rate, mirror: MirrorMap) -> optax.GradientTransformation:
+STEP_SIZES = ("fixed", "normalised")
+_SECANT_ITERATIONS = 8
+
+
+def _euclidean_norm(tree: PyTree) -> jax.Array:
+    return jnp.sqrt(sum(jnp.sum(x**2) for x in jax.tree.leaves(tree)))
+
+
+def _normalised_alpha(learning_rate, grad: PyTree, length: Callable[[jax.Array], jax.Array]) -> jax.Array:
+    """alpha with length(alpha) = learning_rate, by secant steps on log length against log alpha.
+
+    length(alpha), the step's Euclidean norm, is close to c * alpha^r (r = 1 for
+    p = 2, where the first guess lr / ||G||_2 is exact). Returns 0 for G = 0.
+    """
+    grad_norm = _euclidean_norm(grad)
+    safe = lambda x: jnp.where(x > 0, x, 1.0)
+    alpha = learning_rate / safe(grad_norm)
+    size = length(alpha)
+
+    def secant(_, carry):
+        alpha, size, slope = carry
+        new = alpha * (learning_rate / safe(size)) ** (1.0 / slope)
+        new_size = length(new)
+        moved = jnp.abs(jnp.log(new / alpha)) > 1e-6
+        slope = jnp.where(moved, jnp.log(safe(new_size) / safe(size)) / jnp.where(moved, jnp.log(new / alpha), 1.0),
+                          slope)
+        return new, new_size, jnp.clip(slope, 0.1, 4.0)
+
+    alpha, _, _ = jax.lax.fori_loop(0, _SECANT_ITERATIONS, secant, (alpha, size, jnp.ones_like(alpha)))
+    return jnp.where(grad_norm > 0, alpha, 0.0)
+
+
+def mirror_descent(learning_rate, mirror: MirrorMap, step_size: str = "fixed") -> optax.GradientTransformation:
     """The mirror step of eq. 23/26/29 as an optax transformation.
 
-    ``update(G, state, params)`` returns ``grad_psi_star(grad_psi(params) - lr*G) - params``,
+    ``update(G, state, params)`` returns ``grad_psi_star(grad_psi(params) - alpha*G) - params``,
     so ``optax.apply_updates`` yields the next iterate. G is the gradient of the
     loss (-J), shaped like ``params``; ``learning_rate`` may be traced.
+
+    ``step_size="fixed"``: alpha = learning_rate, as in the paper.
+    ``step_size="normalised"`` (NOT in the paper): alpha_k is chosen so that the
+    step's Euclidean length is ``learning_rate``, whatever p and the scale of G;
+    for p = 2 this is normalised gradient descent. alpha_k solves
+    ||step(alpha)||_2 = lr by a few secant steps (``_normalised_alpha``); the
+    step is still an exact mirror step, only its alpha adapts.
     """
+    if step_size not in STEP_SIZES:
+        raise KeyError(f"unknown step size {step_size!r}; choose from {list(STEP_SIZES)}")
 
     def init(params):
         del params
@@ -116,8 +157,13 @@ def mirror_descent(learning_rate, mirror: MirrorMap) -> optax.GradientTransforma
     def update(updates, state, params=None):
         if params is None:
             raise ValueError("mirror_descent needs params")
-        dual = jax.tree.map(lambda d, g: d - learning_rate * g, mirror.grad_psi(params), updates)
-        new = mirror.grad_psi_star(dual)
-        return jax.tree.map(lambda n, t: n - t, new, params), state
+        dual = mirror.grad_psi(params)
+        step = lambda alpha: jax.tree.map(
+            lambda n, t: n - t,
+            mirror.grad_psi_star(jax.tree.map(lambda d, g: d - alpha * g, dual, updates)), params)
+        alpha = learning_rate
+        if step_size == "normalised":
+            alpha = _normalised_alpha(learning_rate, updates, lambda a: _euclidean_norm(step(a)))
+        return step(alpha), state
 
     return optax.GradientTransformation(init, update)

@@ -23,27 +23,41 @@ class Trajectories(NamedTuple):
 
 
 def rollout(key, env, policy, params, num_trajectories: int, horizon: int) -> Trajectories:
-    """Samples ``num_trajectories`` episodes of pi_params, each of at most ``horizon`` steps."""
+    """Samples ``num_trajectories`` episodes of pi_params, each of at most ``horizon`` steps.
+
+    The loop stops as soon as every episode has ended, so a batch of short
+    episodes costs its longest one, not the horizon; steps past an episode's end
+    stay zero with ``mask`` = 0. Step t draws from ``split(key_steps, horizon)[t]``
+    whether or not the loop stops early, so samples do not depend on it.
+    """
+    n = num_trajectories
     reset_key, step_key = jax.random.split(key)
-    obs, state = jax.vmap(env.reset)(jax.random.split(reset_key, num_trajectories))
-    alive = jnp.ones(num_trajectories, bool)
+    obs, state = jax.vmap(env.reset)(jax.random.split(reset_key, n))
+    step_keys = jax.random.split(step_key, horizon)
+    buffers = Trajectories(jnp.zeros((horizon, *obs.shape), obs.dtype), jnp.zeros((horizon, n), jnp.int32),
+                           jnp.zeros((horizon, n)), jnp.zeros((horizon, n)), None)
 
-    def body(carry, key):
-        obs, state, alive = carry
-        action_key, env_key = jax.random.split(key)
+    def running(carry):
+        t, _, _, alive, _ = carry
+        return (t < horizon) & jnp.any(alive)
+
+    def body(carry):
+        t, obs, state, alive, out = carry
+        action_key, env_key = jax.random.split(step_keys[t])
         logits = jax.vmap(policy.logits, (None, 0))(params, obs)
-        action = jax.random.categorical(action_key, logits)
+        action = jax.random.categorical(action_key, logits).astype(jnp.int32)
         next_obs, next_state, reward, terminated = jax.vmap(env.step)(
-            jax.random.split(env_key, num_trajectories), state, action)
+            jax.random.split(env_key, n), state, action)
         frozen = lambda new, old: jnp.where(alive.reshape((-1,) + (1,) * (new.ndim - 1)), new, old)
-        state = jax.tree.map(frozen, next_state, state)
-        step = (obs, action, reward * alive, alive.astype(jnp.float32))
-        return (frozen(next_obs, obs), state, alive & ~terminated), step
+        live = alive.astype(jnp.float32)
+        out = Trajectories(out.obs.at[t].set(obs), out.actions.at[t].set(action),
+                           out.rewards.at[t].set(reward * live), out.mask.at[t].set(live), None)
+        return t + 1, frozen(next_obs, obs), jax.tree.map(frozen, next_state, state), alive & ~terminated, out
 
-    (_, _, alive), (obs, actions, rewards, mask) = jax.lax.scan(
-        body, (obs, state, alive), jax.random.split(step_key, horizon))
+    _, _, _, alive, out = jax.lax.while_loop(
+        running, body, (jnp.zeros([], jnp.int32), obs, state, jnp.ones(n, bool), buffers))
     swap = lambda x: jnp.swapaxes(x, 0, 1)
-    return Trajectories(swap(obs), swap(actions), swap(rewards), swap(mask), alive)
+    return Trajectories(swap(out.obs), swap(out.actions), swap(out.rewards), swap(out.mask), alive)
 
 
 def reward_to_go(rewards: jax.Array, gamma) -> jax.Array:
@@ -78,3 +92,28 @@ def surrogate_loss(params, policy, traj: Trajectories, weights: jax.Array) -> ja
     logits = jax.vmap(jax.vmap(policy.logits, (None, 0)), (None, 0))(params, traj.obs)
     logp = jnp.take_along_axis(jax.nn.log_softmax(logits), traj.actions[..., None], -1)[..., 0]
     return -jnp.sum(logp * weights) / traj.actions.shape[0]
+
+
+def policy_gradient(params, policy, traj: Trajectories, weights: jax.Array, chunk: int | None = None):
+    """The gradient of ``surrogate_loss``, summed over time chunks of ``chunk`` steps.
+
+    Only the chunks up to the longest episode of the batch are computed, so the
+    padding after it costs nothing; shapes stay static for jit and vmap. The
+    default chunk holds about 1024 steps of the N episodes (32 to 256 steps):
+    big enough for efficient matmuls, small enough to waste little past the end.
+    """
+    n, horizon = traj.actions.shape
+    chunk = chunk or min(256, max(32, 1024 // n))
+    pad = (-horizon) % chunk
+    padded = lambda x: jnp.pad(x, [(0, 0), (0, pad)] + [(0, 0)] * (x.ndim - 2))
+    obs, actions, weights = padded(traj.obs), padded(traj.actions), padded(weights)
+    longest = jnp.max(jnp.sum(traj.mask, axis=1)).astype(jnp.int32)
+
+    def add_chunk(c, total):
+        piece = lambda x: jax.lax.dynamic_slice_in_dim(x, c * chunk, chunk, axis=1)
+        part = Trajectories(piece(obs), piece(actions), None, None, None)
+        grad = jax.grad(surrogate_loss)(params, policy, part, piece(weights))
+        return jax.tree.map(jnp.add, total, grad)
+
+    zeros = jax.tree.map(jnp.zeros_like, params)
+    return jax.lax.fori_loop(0, (longest + chunk - 1) // chunk, add_chunk, zeros)

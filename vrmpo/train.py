@@ -1,4 +1,4 @@
-"""``build(run) -> (train, grid)`` and ``run(run, out_dir)``: vmap over the seeds x p x lr grid, jit once."""
+"""``build(run)`` and ``run(run, out_dir)``: the seeds x p x lr grid in one compiled, vmapped program."""
 
 from __future__ import annotations
 
@@ -45,7 +45,7 @@ def make_grid(run: RunConfig) -> Grid:
 
 
 def build(run: RunConfig):
-    """Returns (train, static): the pure ``train(key, hparams) -> metrics`` and its Static part."""
+    """Returns (train, train_grid, static): see ``vrmpo.algos.pg.make_train``."""
     env = envs.make(run.env.name)
     try:
         policy = policies.make(run.env.policy, env, **run.env.policy_options)
@@ -53,18 +53,30 @@ def build(run: RunConfig):
         raise ConfigError(f"env.policy: {e}") from None
     exact = getattr(env, "exact_objective", None) if run.env.policy == "linear_softmax" else None
     static = run.static()
-    return pg.make_train(static, env, policy, exact), static
+    return (*pg.make_train(static, env, policy, exact), static)
 
 
 def run(run: RunConfig, out_dir: str | Path, echo=print) -> pd.DataFrame:
-    """Trains the whole grid in one compiled program and writes ``out_dir/metrics.csv``."""
-    train, static = build(run)
+    """Trains the whole grid in one compiled program and writes ``out_dir/metrics.csv``.
+
+    ``echo`` gets the "compiling" line, about 20 progress lines and the summary.
+    """
+    _, train_grid, static = build(run)
     grid = make_grid(run)
+    iterations = static.epochs * static.steps_per_epoch
     start = time.perf_counter()
     echo(f"compiling {run.env.name}/{run.algo.name}: {len(grid)} runs "
-         f"({run.num_seeds} seeds x {len(run.sweep_p)} p x {len(run.sweep_lr)} lr), "
-         f"{static.epochs * static.steps_per_epoch} iterations each")
-    compiled = jax.jit(jax.vmap(train)).lower(grid.keys(), grid.hparams()).compile()
+         f"({run.num_seeds} seeds x {len(run.sweep_p)} p x {len(run.sweep_lr)} lr), {iterations} iterations each")
+
+    def progress(report: pg.Progress):
+        done = int(report.epoch) * static.steps_per_epoch
+        steps = np.asarray(report.env_steps, np.int64)
+        echo(f"  iteration {done}/{iterations} ({100 * done / iterations:.0f}%), "
+             f"env steps {steps.sum():,} ({steps.mean():,.0f} per run), "
+             f"latest return {np.nanmean(np.asarray(report.return_mean)):.2f} (mean over runs), "
+             f"{time.perf_counter() - start - compile_s:.1f}s")
+
+    compiled = jax.jit(lambda k, h: train_grid(k, h, progress)).lower(grid.keys(), grid.hparams()).compile()
     compile_s = time.perf_counter() - start
     metrics = jax.device_get(jax.block_until_ready(compiled(grid.keys(), grid.hparams())))
     run_s = time.perf_counter() - start - compile_s
@@ -77,7 +89,7 @@ def run(run: RunConfig, out_dir: str | Path, echo=print) -> pd.DataFrame:
 def to_frame(run: RunConfig, static: pg.Static, grid: Grid, metrics) -> pd.DataFrame:
     a = run.algo
     constants = {"env": run.env.name, "algo": a.name, "estimator": a.estimator, "gradient": a.gradient,
-                 "mirror": a.mirror}
+                 "mirror": a.mirror, "step_size": a.step_size}
     columns = {"p": grid.p, "lr": grid.lr, "seed": grid.seeds}
     frame = tidy({k: np.asarray(v) for k, v in metrics.items()}, columns, constants,
                  static.trajectories_per_iteration())

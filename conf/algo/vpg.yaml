@@ -9,3 +9,4 @@ big_batch: 1            # N1: trajectories per iteration
 batch: 1                # N2: unused with inner_steps = 0
 inner_steps: 0          # m - 1
 epoch_output: last
+step_size: fixed        # fixed: alpha = lr (the paper) | normalised: every step has Euclidean length lr (NOT in the paper)

@@ -9,3 +9,4 @@ big_batch: 16           # N1: trajectories of the big batch
 batch: 4                # N2: fresh trajectories per inner step
 inner_steps: 4          # m - 1 (Theorem 3 takes m - 1 = N2 ~ sqrt(N1))
 epoch_output: last      # last | uniform: theta_{k,t}, t ~ U{0..m} (Algorithm 2, line 8)
+step_size: fixed        # fixed: alpha = lr (the paper) | normalised: every step has Euclidean length lr (NOT in the paper)

@@ -23,7 +23,7 @@ import optax
 
 from vrmpo import estimators
 from vrmpo import mirror as mirror_lib
-from vrmpo.rollout import rollout, step_weights, surrogate_loss
+from vrmpo.rollout import policy_gradient, rollout, step_weights
 
 EPOCH_OUTPUTS = ("last", "uniform")
 
@@ -49,6 +49,7 @@ class Static:
     inner_steps: int  # m - 1
     epoch_output: str  # last | uniform (Algorithm 2, line 8)
     horizon: int
+    step_size: str = "fixed"  # fixed (the paper) | normalised (vrmpo.mirror.mirror_descent)
 
     @property
     def steps_per_epoch(self) -> int:
@@ -60,74 +61,121 @@ class Static:
         return np.tile(np.asarray(epoch, np.int64), self.epochs)
 
 
-def make_train(static: Static, env, policy, exact_objective: Callable | None = None):
-    """Returns ``train(key, hparams) -> metrics``, pure and jittable.
+class Progress(NamedTuple):
+    """What a progress callback receives, for the whole grid at once."""
 
-    ``metrics`` maps names to arrays of shape [K * m], one entry per policy
-    update: ``return_mean`` and ``length_mean`` of the trajectories sampled at
-    that iteration (undiscounted), ``steps`` (real env steps in them), and,
-    where ``exact_objective`` is given, ``value_exact`` = J(theta) of the policy
-    that sampled them.
+    epoch: jax.Array  # [] epochs done
+    env_steps: jax.Array  # [G] env steps sampled so far by each run
+    return_mean: jax.Array  # [G] mean return at each run's latest iteration
+
+
+def make_train(static: Static, env, policy, exact_objective: Callable | None = None):
+    """Returns ``(train, train_grid)``, both pure and jittable.
+
+    ``train(key, hparams) -> metrics`` is one run. ``metrics`` maps names to
+    arrays of shape [K * m], one entry per policy update: ``return_mean`` and
+    ``length_mean`` of the trajectories sampled at that iteration
+    (undiscounted), ``steps`` (real env steps in them), and, where
+    ``exact_objective`` is given, ``value_exact`` = J(theta) of the policy that
+    sampled them.
+
+    ``train_grid(keys [G], hparams [G], progress=None) -> metrics [G, K * m]``
+    runs G members in lockstep, vmapped inside one scan over epochs, and equals
+    ``vmap(train)``. If given, ``progress(Progress)`` is called on the host
+    about 20 times per run (a ``jax.debug.callback``), once for the whole grid.
     """
 
-    def train(key: jax.Array, hp: HParams) -> dict[str, jax.Array]:
-        opt = optax.chain(
-            estimators.make(static.estimator),
-            mirror_lib.mirror_descent(hp.lr, mirror_lib.make(static.mirror, hp.p)),
-        )
+    def start(key: jax.Array, hp: HParams):
         init_key, key = jax.random.split(key)
         params = policy.init(init_key)
+        return (params, _optimizer(static, hp).init(params)), jax.random.split(key, static.epochs)
 
-        def iteration(params, opt_state, key, num_trajectories: int, refresh: bool):
-            traj = rollout(key, env, policy, params, num_trajectories, static.horizon)
-            weights = step_weights(traj, hp.gamma, static.gradient)
+    def epoch(carry, hp: HParams, key: jax.Array):
+        return _epoch(static, env, policy, exact_objective, _optimizer(static, hp), hp, carry, key)
 
-            def grad_fn(theta):
-                return jax.grad(surrogate_loss)(theta, policy, traj, weights)
-
-            updates, opt_state = opt.update(
-                grad_fn(params), opt_state, params, grad_fn=grad_fn, refresh=refresh)
-            returns = jnp.sum(traj.rewards, axis=1)
-            lengths = jnp.sum(traj.mask, axis=1)
-            metrics = {"return_mean": jnp.mean(returns), "length_mean": jnp.mean(lengths),
-                       "steps": jnp.sum(lengths)}
-            if exact_objective is not None:
-                metrics["value_exact"] = exact_objective(params)
-            return optax.apply_updates(params, updates), opt_state, metrics
-
-        track = static.epoch_output == "uniform"
-
-        def epoch(carry, key):
-            params, opt_state = carry
-            pick_key, big_key, inner_key = jax.random.split(key, 3)
-            # Algorithm 2, line 8: the epoch's output is theta_{k,t} with t ~ U{0..m}.
-            pick = jax.random.randint(pick_key, (), 0, static.steps_per_epoch + 1)
-            chosen = params
-            params, opt_state, first = iteration(params, opt_state, big_key, static.big_batch, True)
-            if track:
-                chosen = _select(pick == 1, params, chosen)
-
-            def inner(carry, xs):
-                params, opt_state, chosen = carry
-                t, key = xs
-                params, opt_state, metrics = iteration(params, opt_state, key, static.batch, False)
-                if track:
-                    chosen = _select(pick == t + 1, params, chosen)
-                return (params, opt_state, chosen), metrics
-
-            if static.inner_steps:
-                (params, opt_state, chosen), rest = jax.lax.scan(
-                    inner, (params, opt_state, chosen if track else ()),
-                    (jnp.arange(1, static.steps_per_epoch), jax.random.split(inner_key, static.inner_steps)))
-                metrics = jax.tree.map(lambda a, b: jnp.concatenate([a[None], b]), first, rest)
-            else:
-                metrics = jax.tree.map(lambda a: a[None], first)
-            return (chosen if track else params, opt_state), metrics
-
-        _, metrics = jax.lax.scan(epoch, (params, opt.init(params)), jax.random.split(key, static.epochs))
+    def train(key: jax.Array, hp: HParams) -> dict[str, jax.Array]:
+        carry, keys = start(key, hp)
+        _, metrics = jax.lax.scan(lambda c, k: epoch(c, hp, k), carry, keys)
         return jax.tree.map(lambda x: x.reshape(-1), metrics)
 
-    return train
+    def train_grid(keys: jax.Array, hp: HParams, progress: Callable | None = None):
+        carry, epoch_keys = jax.vmap(start)(keys, hp)  # epoch_keys [G, K]
+        every = max(1, static.epochs // 20)
+
+        def body(carry, xs):
+            carry, steps = carry
+            k, key = xs
+            carry, metrics = jax.vmap(epoch)(carry, hp, key)  # metrics [G, m]
+            steps = steps + jnp.sum(metrics["steps"], axis=1).astype(jnp.int32)
+            if progress is not None:
+                report = Progress(k + 1, steps, metrics["return_mean"][:, -1])
+                jax.lax.cond((k + 1) % every == 0, lambda r: jax.debug.callback(progress, r, ordered=True),
+                             lambda r: None, report)
+            return (carry, steps), metrics
+
+        steps = jnp.zeros(len(keys), jnp.int32)
+        _, metrics = jax.lax.scan(body, (carry, steps), (jnp.arange(static.epochs), jnp.swapaxes(epoch_keys, 0, 1)))
+        return jax.tree.map(lambda x: jnp.swapaxes(x, 0, 1).reshape(len(keys), -1), metrics)
+
+    return train, train_grid
+
+
+def _optimizer(static: Static, hp: HParams) -> optax.GradientTransformationExtraArgs:
+    """The estimator chained with the mirror step: the whole method (Algorithm 1 / 2)."""
+    return optax.chain(
+        estimators.make(static.estimator),
+        mirror_lib.mirror_descent(hp.lr, mirror_lib.make(static.mirror, hp.p), static.step_size),
+    )
+
+
+def _epoch(static: Static, env, policy, exact_objective, opt, hp: HParams, carry, key):
+    """One epoch: a big batch of N1, then m - 1 inner steps of N2 (Algorithm 2, lines 3-8).
+
+    Returns the next (params, opt_state) and the metrics of its m iterations, each [m].
+    """
+
+    def iteration(params, opt_state, key, num_trajectories: int, refresh: bool):
+        traj = rollout(key, env, policy, params, num_trajectories, static.horizon)
+        weights = step_weights(traj, hp.gamma, static.gradient)
+
+        def grad_fn(theta):
+            return policy_gradient(theta, policy, traj, weights)
+
+        updates, opt_state = opt.update(grad_fn(params), opt_state, params, grad_fn=grad_fn, refresh=refresh)
+        returns = jnp.sum(traj.rewards, axis=1)
+        lengths = jnp.sum(traj.mask, axis=1)
+        metrics = {"return_mean": jnp.mean(returns), "length_mean": jnp.mean(lengths),
+                   "steps": jnp.sum(lengths)}
+        if exact_objective is not None:
+            metrics["value_exact"] = exact_objective(params)
+        return optax.apply_updates(params, updates), opt_state, metrics
+
+    track = static.epoch_output == "uniform"
+    params, opt_state = carry
+    pick_key, big_key, inner_key = jax.random.split(key, 3)
+    # Algorithm 2, line 8: the epoch's output is theta_{k,t} with t ~ U{0..m}.
+    pick = jax.random.randint(pick_key, (), 0, static.steps_per_epoch + 1)
+    chosen = params
+    params, opt_state, first = iteration(params, opt_state, big_key, static.big_batch, True)
+    if track:
+        chosen = _select(pick == 1, params, chosen)
+
+    def inner(carry, xs):
+        params, opt_state, chosen = carry
+        t, key = xs
+        params, opt_state, metrics = iteration(params, opt_state, key, static.batch, False)
+        if track:
+            chosen = _select(pick == t + 1, params, chosen)
+        return (params, opt_state, chosen), metrics
+
+    if static.inner_steps:
+        (params, opt_state, chosen), rest = jax.lax.scan(
+            inner, (params, opt_state, chosen if track else ()),
+            (jnp.arange(1, static.steps_per_epoch), jax.random.split(inner_key, static.inner_steps)))
+        metrics = jax.tree.map(lambda a, b: jnp.concatenate([a[None], b]), first, rest)
+    else:
+        metrics = jax.tree.map(lambda a: a[None], first)
+    return (chosen if track else params, opt_state), metrics
 
 
 def _select(flag, a, b):

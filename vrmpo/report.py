@@ -1,0 +1,323 @@
+"""Tables and learning curves from the metrics.csv files of many runs (``vrmpo-report``).
+
+A configuration is one combination of the config columns (``CONFIG_COLUMNS``
+present in the frame); its seeds are replicates. Curves are compared on a
+common x grid (see ``x_grid``) on which each run is a step function: the value
+at x is that of the latest iteration that had used at most x samples, so a
+method with big batches is never credited early.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from pathlib import Path
+from typing import NoReturn
+
+import numpy as np
+import pandas as pd
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from vrmpo.results import read_runs, write_csv
+
+CONFIG_COLUMNS = ("env", "algo", "estimator", "gradient", "mirror", "step_size", "p", "lr", "gamma")
+X_COLUMNS = ("trajectories", "env_steps", "iteration")
+NUM_POINTS = 100
+FLOAT_FORMAT = ".5g"  # tables and labels: p and lr are float32-rounded (0.1000000015 prints as 0.1)
+
+
+def config_columns(frame: pd.DataFrame) -> list[str]:
+    """The names in ``CONFIG_COLUMNS`` that are columns of ``frame``, in that order."""
+    return [c for c in CONFIG_COLUMNS if c in frame]
+
+
+def _run_keys(frame: pd.DataFrame) -> list[str]:
+    return [*config_columns(frame), "seed"]
+
+
+def _varying(frame: pd.DataFrame) -> list[str]:
+    return [c for c in config_columns(frame) if frame[c].nunique(dropna=False) > 1]
+
+
+def _telling(frame: pd.DataFrame, columns: Sequence[str]) -> list[str]:
+    """``columns`` less those that the earlier ones determine (the estimator of an algo preset),
+    so that labels stay short."""
+    kept: list[str] = []
+    for c in columns:
+        if not kept or frame.groupby(kept, dropna=False)[c].nunique(dropna=False).max() > 1:
+            kept.append(c)
+    return kept
+
+
+def _hue(frame: pd.DataFrame, panel: str) -> list[str]:
+    return _telling(frame, [c for c in _varying(frame) if c != panel])
+
+
+def _fmt(value: object) -> str:
+    return f"{value:{FLOAT_FORMAT}}" if isinstance(value, float) else str(value)
+
+
+def _se(std: pd.Series, n: pd.Series) -> np.ndarray:
+    """std(ddof=1) / sqrt(n); 0 for one sample (there is no spread to estimate), NaN for none."""
+    return np.where(n > 1, std / np.sqrt(np.maximum(n, 1)), np.where(n == 1, 0.0, np.nan))
+
+
+def _run_ok(frame: pd.DataFrame, metric: str) -> pd.Series:
+    """Per row: whether its run (config and seed) has a finite ``metric`` at every iteration."""
+    finite = pd.Series(np.isfinite(frame[metric].to_numpy(float)), index=frame.index)
+    return finite.groupby([frame[k] for k in _run_keys(frame)], dropna=False).transform("all")
+
+
+def x_grid(frame: pd.DataFrame, x: str = "trajectories", num_points: int = NUM_POINTS) -> np.ndarray:
+    """The common grid of every run in ``frame``: ``num_points`` evenly spaced x values from the
+    smallest first x of any run to the largest x that every run reaches (the smallest last x).
+
+    For an integer x column the values are floored and deduplicated, which leaves every step
+    function's values unchanged and keeps the grid in whole samples.
+    """
+    by = frame.groupby(_run_keys(frame), dropna=False)[x]
+    start, stop = by.min().min(), by.max().min()
+    grid = np.linspace(start, max(start, stop), num_points)
+    if pd.api.types.is_integer_dtype(frame[x]):
+        grid = np.floor(grid).astype(np.int64)
+    return np.unique(grid)
+
+
+def on_grid(frame: pd.DataFrame, metric: str, x: str = "trajectories",
+            num_points: int = NUM_POINTS) -> pd.DataFrame:
+    """Each run (config and seed) of ``frame`` resampled onto ``x_grid(frame, x, num_points)``.
+
+    The value at a grid x is that of the run's latest iteration with x_i <= x; a run has no row
+    at grid points before its first x. The grid is shared by the whole frame, so pass one env at
+    a time when budgets differ. Returns the config columns, ``seed``, ``x`` and ``metric``.
+    """
+    keys = _run_keys(frame)
+    if frame.duplicated([*keys, x]).any():
+        raise ValueError(f"a run (config and seed) has two rows at one {x}: is it in two metrics.csv files?")
+    grid = x_grid(frame, x, num_points)
+    pieces = []
+    for key, run in frame.sort_values(x).groupby(keys, dropna=False):
+        idx = np.searchsorted(run[x].to_numpy(), grid, side="right") - 1
+        has = idx >= 0
+        pieces.append(pd.DataFrame(dict(zip(keys, key)) | {
+            x: grid[has], metric: run[metric].to_numpy()[idx[has]]}))
+    return pd.concat(pieces, ignore_index=True)
+
+
+def curves(frame: pd.DataFrame, metric: str, x: str = "trajectories",
+           num_points: int = NUM_POINTS) -> pd.DataFrame:
+    """The across-seed curve of ``metric`` on the common grid (see ``on_grid``).
+
+    Returns the config columns, ``x``, ``mean``, ``se`` (std(ddof=1)/sqrt(n), 0 when n == 1) and
+    ``n``, the number of runs with a finite value at that x (none before a run's first x).
+    """
+    grid = on_grid(frame, metric, x, num_points)
+    grid = grid[np.isfinite(grid[metric].to_numpy(float))]
+    stats = (grid.groupby([*config_columns(frame), x], dropna=False)[metric]
+             .agg(["mean", "std", "count"]).reset_index().rename(columns={"count": "n"}))
+    stats["se"] = _se(stats["std"], stats["n"])
+    return stats.drop(columns="std")[[*config_columns(frame), x, "mean", "se", "n"]]
+
+
+def _peak(clean: pd.DataFrame, metric: str, x: str) -> pd.DataFrame:
+    """Per config of ``clean`` (finite runs only): max-average, its SE and x, and the mean of
+    the mean curve, all over the grid points where every run of the config has a value."""
+    keys = config_columns(clean)
+    columns = [*keys, "max_average", "max_average_se", "max_average_x", "auc_mean"]
+    if clean.empty:
+        return pd.DataFrame(columns=columns)
+    curve = curves(clean, metric, x)
+    # Every run reaches the last grid point, so the largest n is the config's number of runs.
+    full = curve[curve.n == curve.groupby(keys, dropna=False).n.transform("max")]
+    peak = full.loc[full.groupby(keys, dropna=False)["mean"].idxmax()]
+    auc = full.groupby(keys, dropna=False)["mean"].mean().rename("auc_mean").reset_index()
+    peak = peak.rename(columns={"mean": "max_average", "se": "max_average_se", x: "max_average_x"})
+    return peak.merge(auc, on=keys)[columns]
+
+
+def summary(frame: pd.DataFrame, metric: str = "return_mean", final_window: float = 0.1,
+            x: str = "trajectories") -> pd.DataFrame:
+    """One row per config: the config columns, then
+
+    ``seeds`` (runs), ``diverged`` (runs with a non-finite ``metric`` anywhere; every statistic
+    below leaves them out), ``final_mean`` and ``final_se`` (each run's average over its last
+    ceil(final_window * iterations) iterations, then mean and SE over runs), ``max_average``,
+    ``max_average_se`` and ``max_average_x`` (the largest value of the across-seed mean curve on
+    the common x grid of the finite runs, its SE and where it is), and ``auc_mean`` (the mean of
+    that curve over the grid: area under the curve per unit x). The curve statistics use only
+    grid points where every finite run of the config has a value. NaN where no run is finite.
+    """
+    keys = config_columns(frame)
+    runs = frame.assign(ok=_run_ok(frame, metric)).sort_values("iteration")
+    by = runs.groupby(_run_keys(frame), dropna=False)
+    # round() keeps float noise (0.55 * 100 = 55.00000000000001) from adding an iteration.
+    window = np.maximum(1, np.ceil(np.round(final_window * by[metric].transform("size"), 6)))
+    per_run = (runs[by.cumcount(ascending=False) < window].groupby(_run_keys(frame), dropna=False)
+               .agg(final=(metric, "mean"), ok=("ok", "first")).reset_index())
+    per_run["diverged"] = ~per_run.ok
+    per_run["final"] = per_run.final.where(per_run.ok)
+    table = (per_run.groupby(keys, dropna=False)
+             .agg(seeds=("ok", "size"), diverged=("diverged", "sum"), final_mean=("final", "mean"),
+                  std=("final", "std"), n=("final", "count")).reset_index())
+    table["final_se"] = _se(table["std"], table["n"])
+    table = table[[*keys, "seeds", "diverged", "final_mean", "final_se"]]
+    return table.merge(_peak(runs[runs.ok].drop(columns="ok"), metric, x), on=keys, how="left")
+
+
+def best(table: pd.DataFrame, over: str = "lr", stat: str = "final_mean") -> pd.DataFrame:
+    """For each combination of the config columns other than ``over``, the row of ``table`` (a
+    ``summary``) with the largest ``stat`` over the values of ``over``; rows with a NaN ``stat``
+    are ignored and ties go to the first row. Returns those rows, with the columns of ``table``."""
+    if over not in table:
+        raise ValueError(f"no column {over!r} to choose over")
+    rest = [c for c in config_columns(table) if c != over]
+    ranked = table.dropna(subset=[stat]).sort_values(stat, ascending=False, kind="stable")
+    return (ranked.drop_duplicates(rest) if rest else ranked.head(1)).sort_index()
+
+
+@contextmanager
+def _atomic(path: Path) -> Iterator[Path]:
+    """A temporary path beside ``path``, renamed onto it if the block succeeds: readers never
+    see half a file."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        os.replace(tmp, path)
+    finally:
+        Path(tmp).unlink(missing_ok=True)
+
+
+def write_tables(table: pd.DataFrame, stem: str | os.PathLike) -> list[Path]:
+    """Writes ``table`` as ``stem.md`` (Markdown), ``stem.tex`` (a booktabs LaTeX tabular) and
+    ``stem.csv``, each atomically; floats are printed to 5 significant digits in .md and .tex.
+    Returns the three paths."""
+    stem = Path(stem)
+    md, tex, csv = (stem.with_name(stem.name + suffix) for suffix in (".md", ".tex", ".csv"))
+    for path, text in ((md, table.to_markdown(index=False, floatfmt=FLOAT_FORMAT) + "\n"),
+                       (tex, table.to_latex(index=False, escape=True, float_format=f"%{FLOAT_FORMAT}"))):
+        with _atomic(path) as tmp:
+            tmp.write_text(text)
+    return [md, tex, write_csv(table, csv)]
+
+
+def plot_curves(curve_frame: pd.DataFrame, path: str | os.PathLike, panel: str = "env",
+                hue: Sequence[str] | None = None, x: str = "trajectories",
+                ylabel: str = "return_mean") -> Path:
+    """Plots a ``curves`` frame: one subplot per value of ``panel``, one line per combination of
+    the ``hue`` columns (default: the config columns that vary, other than ``panel`` and those
+    that the others determine), the mean with a shaded mean +- SE band. Saves a PNG at ``path``
+    atomically and returns the path."""
+    hue = _hue(curve_frame, panel) if hue is None else list(hue)
+    if curve_frame.duplicated([panel, *hue, x]).any():
+        raise ValueError(f"hue {hue} does not tell the configs of a panel apart; add the columns that vary")
+    panels = list(curve_frame.groupby(panel, dropna=False))
+    ncols = min(len(panels), 3)
+    nrows = -(-len(panels) // ncols)
+    fig = Figure(figsize=(5.5 * ncols, 4 * nrows))
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(nrows, ncols, squeeze=False).flat
+    for (value, frame), ax in zip(panels, axes):  # panels first: zip then takes no extra axis
+        for key, line in (frame.groupby(hue, dropna=False) if hue else [((), frame)]):
+            line = line.sort_values(x)
+            label = ", ".join(f"{c}={_fmt(v)}" for c, v in zip(hue, key))
+            ax.plot(line[x], line["mean"], label=label or None)
+            ax.fill_between(line[x], line["mean"] - line["se"], line["mean"] + line["se"], alpha=0.2)
+        ax.set(title=f"{panel}={_fmt(value)}", xlabel=x, ylabel=ylabel)
+        if hue:
+            ax.legend(fontsize=8)
+    for ax in axes:  # what zip left: the unused cells of the last row
+        ax.set_visible(False)
+    fig.tight_layout()
+    path = Path(path)
+    with _atomic(path) as tmp:
+        fig.savefig(tmp, dpi=130, format="png")
+    return path
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:
+        """One line on stderr and status 2, without argparse's usage lines."""
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _parser() -> _Parser:
+    parser = _Parser(
+        prog="vrmpo-report",
+        description="Summarises every metrics.csv under RUNS_DIR: writes summary.{md,tex,csv} (one row "
+                    "per config: seeds, diverged runs, final mean, max-average and area under the mean "
+                    "curve, with standard errors over seeds), best.{md,tex,csv} (the best value of "
+                    "--best-over for each remaining config, by final mean) and curves.png (mean +- SE "
+                    "over seeds, one panel per env).",
+        epilog="Each run is a step function of x (the value of the latest iteration that had used at "
+               f"most x samples) on a grid of {NUM_POINTS} points, per env, from the smallest first x to the "
+               "largest x that every run reaches. max-average: the largest value of the across-seed mean "
+               "curve on that grid. Runs with a non-finite metric are counted as diverged and left out.")
+    parser.add_argument("runs_dir", metavar="RUNS_DIR", type=Path,
+                        help="directory searched recursively for metrics.csv files")
+    parser.add_argument("--out", metavar="DIR", type=Path,
+                        help="where the tables and the plot go (default: RUNS_DIR/report)")
+    parser.add_argument("--metric", default="return_mean",
+                        help="numeric metrics.csv column to summarise, e.g. value_exact "
+                             "(default: %(default)s)")
+    parser.add_argument("--x", choices=X_COLUMNS, default="trajectories",
+                        help="x axis of the curves, max-average and area (default: %(default)s)")
+    parser.add_argument("--final-window", type=float, default=0.1, metavar="FRACTION",
+                        help="final mean: average over this last fraction of each run's iterations, "
+                             "in (0, 1] (default: %(default)s)")
+    parser.add_argument("--best-over", choices=[*CONFIG_COLUMNS, "none"], default="lr", metavar="COLUMN",
+                        help=f"config column ({', '.join(CONFIG_COLUMNS)}) whose best value (largest "
+                             "final mean) is picked for each combination of the others; none: no best "
+                             "table, every config plotted (default: %(default)s)")
+    return parser
+
+
+def _per_env(frame: pd.DataFrame, fn: Callable[[pd.DataFrame], pd.DataFrame]) -> pd.DataFrame:
+    """``fn`` on each env on its own, so that each env gets its own x grid (budgets differ)."""
+    return pd.concat([fn(runs) for _, runs in frame.groupby("env", dropna=False)], ignore_index=True)
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if not 0 < args.final_window <= 1:
+        parser.error(f"--final-window must be in (0, 1], got {args.final_window}")
+    if not args.runs_dir.is_dir():
+        parser.error(f"{args.runs_dir} is not a directory")
+    try:
+        frame = read_runs(args.runs_dir)
+    except FileNotFoundError as error:
+        parser.error(str(error))
+    numeric = [c for c in frame if pd.api.types.is_numeric_dtype(frame[c]) and c not in CONFIG_COLUMNS]
+    for column in (args.metric, args.x):
+        if column not in numeric:
+            parser.error(f"no numeric column {column!r} in the metrics.csv files; "
+                         f"there are {', '.join(numeric)}")
+    out = args.out or args.runs_dir / "report"
+    try:
+        table = _per_env(frame, lambda runs: summary(runs, args.metric, args.final_window, args.x))
+    except ValueError as error:
+        parser.error(str(error))
+    written = write_tables(table, out / "summary")
+    shown = table
+    over = args.best_over
+    if over != "none" and over in table and table[over].nunique(dropna=False) > 1:
+        shown = best(table, over)
+        written += write_tables(shown, out / "best")
+    keys = config_columns(frame)
+    finite = frame[_run_ok(frame, args.metric)]
+    if not finite.empty:  # else every run diverged: nothing to plot
+        curve = _per_env(finite, lambda runs: curves(runs, args.metric, args.x)).merge(shown[keys], on=keys)
+        # hue from every config, not just the best: the best lr of each p is worth a label.
+        written.append(plot_curves(curve, out / "curves.png", hue=_hue(table, "env"), x=args.x,
+                                   ylabel=args.metric))
+    for path in written:
+        print(f"wrote {path}")
+    columns = ["env", *_hue(table, "env")]
+    stats = ["seeds", "diverged", "final_mean", "final_se", "max_average", "max_average_se", "auc_mean"]
+    print(shown[columns + stats].to_string(index=False, float_format=lambda v: f"{v:{FLOAT_FORMAT}}"))
