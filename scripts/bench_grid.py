@@ -1,6 +1,6 @@
-"""Benchmark: a vmapped (8 seeds x 3 p) grid in one compiled call against the same 24 runs one by one.
+"""Benchmark P2: a vmapped (8 seeds x 3 p) grid in one compiled call against the same 24 runs one by one.
 
-Usage: python scripts/bench_grid.py [--algo vrmpo] [--trajectories 2000] [--repeats 3]
+Usage: python scripts/bench_grid.py [--env short_corridor] [--algo vrmpo] [--trajectories 2000] [--repeats 3]
 
 The sequential side builds and jits each configuration afresh, as a loop of
 separate vrmpo-train calls would (minus process start-up). Times are wall
@@ -22,18 +22,18 @@ from vrmpo.config import from_hydra
 SEEDS, PS = 8, (1.5, 2.0, 3.0)
 
 
-def config(algo, trajectories, *overrides):
+def config(env, algo, trajectories, *overrides):
     with initialize_config_dir(config_dir=_conf_dir(), version_base="1.3"):
-        return from_hydra(compose("config", overrides=[f"algo={algo}", f"budget.trajectories={trajectories}",
-                                                       *overrides]))
+        return from_hydra(compose("config", overrides=[f"env={env}", f"algo={algo}",
+                                                       f"budget.trajectories={trajectories}", *overrides]))
 
 
 def timed_run(run):
-    """(compile seconds, run seconds) of one jit(vmap(train)) over the run's grid."""
-    fn, _, _ = train.build(run)
+    """(compile seconds, run seconds) of the run's grid as vrmpo-train runs it (``train_grid``)."""
+    _, train_grid, _ = train.build(run)
     grid = train.make_grid(run)
     t0 = time.perf_counter()
-    compiled = jax.jit(jax.vmap(fn)).lower(grid.keys(), grid.hparams()).compile()
+    compiled = jax.jit(train_grid).lower(grid.keys(), grid.hparams()).compile()
     t1 = time.perf_counter()
     jax.block_until_ready(compiled(grid.keys(), grid.hparams()))
     return t1 - t0, time.perf_counter() - t1
@@ -41,15 +41,16 @@ def timed_run(run):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--env", default="short_corridor")
     ap.add_argument("--algo", default="vrmpo")
     ap.add_argument("--trajectories", type=int, default=2000)
     ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args()
-    grid_run = config(args.algo, args.trajectories, f"num_seeds={SEEDS}", f"sweep.p=[{','.join(map(str, PS))}]")
-    singles = [config(args.algo, args.trajectories, f"seed={s}", "num_seeds=1", f"algo.mirror.p={p}")
+    grid_run = config(args.env, args.algo, args.trajectories, f"num_seeds={SEEDS}", f"sweep.p=[{','.join(map(str, PS))}]")
+    singles = [config(args.env, args.algo, args.trajectories, f"seed={s}", "num_seeds=1", f"algo.mirror.p={p}")
                for s in range(SEEDS) for p in PS]
     print(f"machine: {platform.processor() or platform.machine()}, {jax.devices()[0].device_kind}, "
-          f"jax {jax.__version__}; algo={args.algo}, {args.trajectories} trajectories per run")
+          f"jax {jax.__version__}; env={args.env}, algo={args.algo}, {args.trajectories} trajectories per run")
     grid_times, seq_times = [], []
     for r in range(args.repeats):
         grid_times.append(timed_run(grid_run))

@@ -11,7 +11,9 @@ after a warm-up call:
 - rollout: ``vrmpo.rollout.rollout`` (env + the policy's forward pass, no
   gradient), counting the real steps of the sampled episodes;
 - train: one MPO / VRMPO / REINFORCE update per iteration (``train_grid`` with
-  one member, as vrmpo-train runs it), counting the same real steps.
+  one member, as vrmpo-train runs it), counting the same real steps; with
+  and without the progress callback (about 20 host calls per run), whose cost
+  is the difference.
 
 The rollout and training use the initial policy throughout (lr = 1e-12), so
 both see the same episode-length distribution; the ratio train / rollout is
@@ -21,6 +23,7 @@ P1's figure (target >= 0.5). Rates are env steps per second of wall clock.
 import argparse
 import platform
 import time
+from functools import partial
 
 import gymnax
 import jax
@@ -32,7 +35,6 @@ from vrmpo import envs, policies, train
 from vrmpo.cli import _conf_dir
 from vrmpo.config import from_hydra
 from vrmpo.rollout import rollout
-
 
 GYMNAX_IDS = {"cartpole": "CartPole-v1", "acrobot": "Acrobot-v1", "mountain_car": "MountainCar-v0"}
 
@@ -57,7 +59,7 @@ def raw_rate(gymnax_id, n, horizon, iterations, repeats):
 
     @jax.jit
     def steps(key):
-        obs, state = jax.vmap(env.reset, (0, None))(jax.random.split(key, n), params)
+        _obs, state = jax.vmap(env.reset, (0, None))(jax.random.split(key, n), params)
 
         def body(carry, key):
             state = carry
@@ -115,12 +117,15 @@ def main():
                      f"budget.trajectories={n * iters}", *shape)
         _, train_grid, _ = train.build(run)
         grid = train.make_grid(run)
-        fn = jax.jit(train_grid)
-        seconds, metrics = best_time(fn, grid.keys(), grid.hparams(), repeats=args.repeats)
+        seconds, metrics = best_time(jax.jit(train_grid), grid.keys(), grid.hparams(), repeats=args.repeats)
         steps = float(np.sum(metrics["steps"]))
         rate = steps / seconds
+        calls = []
+        with_progress = jax.jit(partial(train_grid, progress=calls.append))
+        progress_s, _ = best_time(with_progress, grid.keys(), grid.hparams(), repeats=args.repeats)
         print(f"train {algo:9s}: {rate:,.0f} steps/s = {rate / roll:.2f} x rollout, {rate / raw:.2f} x raw "
-              f"({seconds:.2f}s for {steps:,.0f} steps)")
+              f"({seconds:.2f}s for {steps:,.0f} steps); with progress ({len(calls) // (args.repeats + 1)} "
+              f"calls) {progress_s:.2f}s = {100 * (progress_s / seconds - 1):+.1f}%")
 
 
 if __name__ == "__main__":

@@ -61,6 +61,8 @@ BAD = [
     (["algo.mirror.p=abc"], "algo.mirror.p must be a number, got 'abc'"),
     (["sweep.p=[2,1]"], "sweep.p[1] must be > 1.0"),
     (["algo/mirror=euclidean", "sweep.p=[1.5]"], "sweep.p needs algo/mirror=lp"),
+    (["algo.step_size=big"], "algo.step_size='big' is unknown; choose from fixed, normalised"),
+    (["+experiment=figure3"], "experiment=figure3 is unknown; choose from figure2"),
 ]
 
 
@@ -94,3 +96,66 @@ def test_bad_policy_width_is_one_line(tmp_path):
     assert res.stderr.strip().splitlines() == [
         "vrmpo-train: error: env.policy: hidden must be a list of positive integers, got [200, 'abc']"]
     assert not list(tmp_path.rglob("*.csv"))
+
+
+def rows(root):
+    key = ["env", "p", "lr", "seed", "iteration"]
+    return pd.concat(pd.read_csv(f) for f in sorted(Path(root).rglob("metrics.csv"))).sort_values(key).reset_index(
+        drop=True)
+
+
+def test_figure2_preset_gives_the_same_rows_as_a_plain_multirun(tmp_path):
+    """The preset vmaps seeds x p in one job per (env, lr); one job per run must agree row for row."""
+    small = ["env=cartpole", "algo.lr=0.04", "budget.trajectories=12"]
+    grid = cli("+experiment=figure2", *small, "sweep.p=[1.5,3]", "num_seeds=2", f"hydra.sweep.dir={tmp_path / 'g'}",
+               cwd=tmp_path)
+    assert grid.returncode == 0, grid.stderr
+    assert grid.stdout.count("compiling") == 1 and "4 runs (2 seeds x 2 p x 1 lr)" in grid.stdout
+    single = cli("+experiment=figure2", *small, "sweep.p=null", "num_seeds=1", "algo.mirror.p=1.5,3", "seed=0,1",
+                 f"hydra.sweep.dir={tmp_path / 's'}", cwd=tmp_path)
+    assert single.returncode == 0, single.stderr
+    assert single.stdout.count("compiling") == 4
+    a, b = rows(tmp_path / "g"), rows(tmp_path / "s")
+    assert len(a) == 4 * 12 and set(a.step_size) == {"normalised"} and set(a.gamma) == {0.99}
+    pd.testing.assert_frame_equal(a, b)
+
+
+def test_figure2_preset_covers_the_papers_grid(tmp_path):
+    res = cli("+experiment=figure2", "--cfg", "hydra", cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert "env: cartpole,acrobot,mountain_car" in res.stdout
+    assert "algo.lr: 0.01,0.02,0.04,0.08,0.1" in res.stdout
+    job = cli("+experiment=figure2", "--cfg", "job", cwd=tmp_path)
+    for line in ["num_seeds: 5", "trajectories: 200", "name: mpo", "step_size: normalised", "gamma: 0.99"]:
+        assert line in job.stdout, line
+    p_values = job.stdout.split("sweep:")[1].split("lr:")[0]
+    assert [float(v) for v in p_values.replace("p:", "").replace("-", " ").split()] == [
+        1.1, 1.2, 1.3, 1.4, 1.5, 1.6, 1.7, 1.8, 1.9, 2.0, 3.0, 4.0, 5.0]
+
+
+def test_joblib_launcher_runs_jobs_in_parallel_on_their_own_cores(tmp_path):
+    args = ["-m", "env=cartpole", "algo=mpo", "seed=0,1", "num_seeds=1", "budget.trajectories=16"]
+    par = cli(*args, "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", f"hydra.sweep.dir={tmp_path / 'par'}",
+              cwd=tmp_path)
+    assert par.returncode == 0, par.stderr
+    seq = cli(*args, f"hydra.sweep.dir={tmp_path / 'seq'}", cwd=tmp_path)
+    assert seq.returncode == 0, seq.stderr
+    pd.testing.assert_frame_equal(rows(tmp_path / "par"), rows(tmp_path / "seq"))
+    pinned = [ln for ln in par.stdout.splitlines() if ln.startswith("joblib worker")]
+    assert len(pinned) == 2, par.stdout
+    if len(os.sched_getaffinity(0)) >= 2:  # two workers, two disjoint slices of the cores
+        cores = [set(ln.split("CPU cores ")[1].split("]")[0].strip("[").split(", ")) for ln in pinned]
+        assert not cores[0] & cores[1], pinned
+
+
+def test_report_reads_a_training_run(tmp_path):
+    res = cli("env=cartpole", "algo=mpo", "num_seeds=2", "sweep.lr=[0.001,0.002]", "budget.trajectories=20",
+              f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    rep = subprocess.run([sys.executable, "-c", "from vrmpo.report import main; main()", str(tmp_path / "run"),
+                          "--out", str(tmp_path / "rep")], capture_output=True, text=True, check=False)
+    assert rep.returncode == 0, rep.stderr
+    for name in ["summary.md", "summary.tex", "summary.csv", "best.md", "curves.png"]:
+        assert (tmp_path / "rep" / name).stat().st_size > 0, name
+    summary = pd.read_csv(tmp_path / "rep" / "summary.csv")
+    assert len(summary) == 2 and set(summary.seeds) == {2}

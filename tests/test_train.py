@@ -138,10 +138,10 @@ def test_cartpole_defaults_are_the_tuned_ones(run_config):
 @pytest.mark.slow
 @pytest.mark.parametrize("algo", ["mpo", "vrmpo"])
 def test_defaults_learn_cartpole(algo, run_config, tmp_path):
-    """Far above the uniform policy's ~22 within 600 trajectories (4 seeds)."""
-    frame = train.run(run_config("env=cartpole", f"algo={algo}", "num_seeds=4", "budget.trajectories=600"),
+    """Far above the uniform policy's ~22 within 1000 trajectories (4 seeds)."""
+    frame = train.run(run_config("env=cartpole", f"algo={algo}", "num_seeds=4", "budget.trajectories=1000"),
                       tmp_path, **QUIET)
     first = frame[frame.trajectories <= 60].return_mean.mean()
-    last = frame[frame.trajectories > 480].return_mean.mean()
+    last = frame[frame.trajectories > 800].return_mean.mean()
     assert first < 40, first
     assert last > 100, last

@@ -11,12 +11,20 @@ footer: |
     vrmpo-train algo=reinforce sweep.lr=[0.001,0.003,0.01]
     vrmpo-train -m algo=mpo,vrmpo algo.mirror.p=1.5,2,3 seed=0,1
     vrmpo-train hydra.run.dir=runs/demo
-    vrmpo-train env=cartpole algo=vrmpo algo.lr=0.01
+    vrmpo-train env=cartpole algo=vrmpo          # tuned/cartpole_vrmpo.yaml applies
+    vrmpo-train +experiment=figure2              # Figure 2: 3 envs x 5 lr jobs, 5 seeds x 13 p each
+    vrmpo-train -m hydra/launcher=joblib hydra.launcher.n_jobs=2 seed=0,1   # parallel jobs
+  Read many runs back: vrmpo-report RUNS_DIR (tables and figures; vrmpo-report --help).
   Use --hydra-help for Hydra's own flags (launchers, sweepers, output dirs).
 template: |
   ${hydra.help.header}
   == Config groups (group=option) ==
   $APP_CONFIG_GROUPS
+
+  tuned/<env>_<algo> is picked automatically: settings that learn on that env.
+  experiment/* are presets that reproduce the paper (+experiment=figure2).
+  algo.step_size: fixed (the paper) | normalised (NOT in the paper: each step's
+  Euclidean length is algo.lr, whatever p and the gradient's scale).
 
   == Algorithms ==
     vpg        monte_carlo estimator, full return R(tau) on every step (eq. 14)
