@@ -38,7 +38,10 @@ def selected(runs: pd.DataFrame):
     """(summary, best lr per (env, p), best p per env) of one variant."""
     table = per_env(runs, lambda g: report.summary(g, "return_mean", FINAL))
     per_p = report.best(table, over="lr").sort_values(["env", "p"]).reset_index(drop=True)
-    top = per_p.loc[per_p.groupby("env").final_mean.idxmax()].reset_index(drop=True)
+    # On a tie (MountainCar: every p scores -200) the best p is 2, so a tie never reads as "p != 2".
+    ranked = per_p.assign(not_two=~np.isclose(per_p.p, 2.0)).sort_values(["final_mean", "not_two"],
+                                                                          ascending=[False, True])
+    top = ranked.drop_duplicates("env").drop(columns="not_two").sort_values("env").reset_index(drop=True)
     return table, per_p, top
 
 
@@ -48,9 +51,9 @@ def figure(runs, per_p, top, path, title):
     chosen = runs.merge(keep[["env", "p", "lr"]], on=["env", "p", "lr"])
     curve = per_env(chosen, lambda g: report.curves(g, "return_mean"))
     best_p = dict(zip(top.env, top.p))
-    curve["line"] = [f"p={p:g}" + (" (best)" if np.isclose(p, best_p[e]) else "") + f", lr={lr:g}"
-                     for e, p, lr in zip(curve.env, curve.p, curve.lr)]
-    report.plot_curves(curve, path, panel="env", hue=["line"], ylabel=f"mean return ({title})")
+    labels = [f"{p:g}" + (" (best)" if np.isclose(p, best_p[e]) else "") + f", lr={lr:g}"
+              for e, p, lr in zip(curve.env, curve.p, curve.lr)]
+    report.plot_curves(curve.assign(p=labels), path, panel="env", hue=["p"], ylabel=f"mean return ({title})")
     return curve
 
 
@@ -63,7 +66,7 @@ def answer(per_p: pd.DataFrame, top: pd.DataFrame) -> pd.DataFrame:
         se = float(np.hypot(t.final_se, two.final_se))
         rows.append({"env": env, "best_p": t.p, "best_lr": t.lr, "best_final": t.final_mean,
                      "best_se": t.final_se, "p2_lr": two.lr, "p2_final": two.final_mean, "p2_se": two.final_se,
-                     "best_p_is_not_2": not np.isclose(t.p, 2.0), "gap_over_2se": bool(gap > 2 * se)})
+                     "best_p_is_not_2": bool(gap > 0), "gap_over_2se": bool(gap > 2 * se)})
     return pd.DataFrame(rows)
 
 
@@ -90,7 +93,7 @@ def main(runs_dir, out_dir):
     fixed_table, fixed_p, fixed_top = selected(fixed_runs)
     curve = figure(norm_runs, norm_p, norm_top, out / "figure2.png", "normalised step")
     figure(fixed_runs, fixed_p, fixed_top, out / "figure2_fixed_step.png", "fixed step")
-    write_csv(curve.drop(columns="line"), out / "curves.csv")
+    write_csv(curve, out / "curves.csv")
     cols = ["env", "p", "lr", "seeds", "diverged", "final_mean", "final_se", "max_average", "max_average_se"]
     report.write_tables(norm_p[cols], out / "best_lr_per_p_normalised")
     report.write_tables(fixed_p[cols], out / "best_lr_per_p_fixed")
