@@ -65,7 +65,7 @@ def raw_rate(gymnax_id, n, horizon, iterations, repeats):
             state = carry
             a_key, s_key = jax.random.split(key)
             action = jax.random.randint(a_key, (n,), 0, env.num_actions)
-            _, state, reward, _, _ = jax.vmap(env.step, (0, 0, 0, None))(
+            _, state, reward, *_ = jax.vmap(env.step, (0, 0, 0, None))(
                 jax.random.split(s_key, n), state, action, params)
             return state, reward
 

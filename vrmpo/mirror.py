@@ -27,6 +27,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 import optax
+from jax.flatten_util import ravel_pytree
 
 PyTree = object
 
@@ -62,10 +63,14 @@ def _lp_link(tree: PyTree, p) -> PyTree:
 
     With u = |x|/m it equals sign(x) * u^(p-1) * m * s^((2-p)/p): every power
     is taken of a number in [0, 1] or [1, n], so nothing overflows. Maps 0 to 0.
+    Both powers of u come from one log(u) (exp(-inf) = 0 covers u = 0).
     """
-    m, safe_m, s = _scaled_power_sum(tree, p)
-    scale = m * s ** ((2.0 - p) / p)
-    return jax.tree.map(lambda x: jnp.sign(x) * (jnp.abs(x) / safe_m) ** (p - 1.0) * scale, tree)
+    m = _max_abs(tree)
+    safe_m = jnp.where(m > 0, m, 1.0)
+    log_u = jax.tree.map(lambda x: jnp.log(jnp.abs(x) / safe_m), tree)
+    s = sum(jnp.sum(jnp.exp(p * lu)) for lu in jax.tree.leaves(log_u))
+    scale = m * jnp.where(m > 0, s, 1.0) ** ((2.0 - p) / p)
+    return jax.tree.map(lambda x, lu: jnp.sign(x) * jnp.exp((p - 1.0) * lu) * scale, tree, log_u)
 
 
 def lp(p) -> MirrorMap:
@@ -157,13 +162,14 @@ def mirror_descent(learning_rate, mirror: MirrorMap, step_size: str = "fixed") -
     def update(updates, state, params=None):
         if params is None:
             raise ValueError("mirror_descent needs params")
-        dual = mirror.grad_psi(params)
-        step = lambda alpha: jax.tree.map(
-            lambda n, t: n - t,
-            mirror.grad_psi_star(jax.tree.map(lambda d, g: d - alpha * g, dual, updates)), params)
+        # One flat vector: a few fused kernels per link instead of a few per leaf.
+        theta, unravel = ravel_pytree(params)
+        grad, _ = ravel_pytree(updates)
+        dual = mirror.grad_psi(theta)
+        step = lambda alpha: mirror.grad_psi_star(dual - alpha * grad) - theta
         alpha = learning_rate
         if step_size == "normalised":
-            alpha = _normalised_alpha(learning_rate, updates, lambda a: _euclidean_norm(step(a)))
-        return step(alpha), state
+            alpha = _normalised_alpha(learning_rate, grad, lambda a: _euclidean_norm(step(a)))
+        return unravel(step(alpha)), state
 
     return optax.GradientTransformation(init, update)
