@@ -109,6 +109,13 @@ def main(runs_dir, out_dir):
                 if ln.startswith("model name")), platform.processor())
     in_range = fixed_table[fixed_table.lr >= 0.0099].groupby("env").final_mean.max()
     paper_range = ", ".join(f"{env} {value:.1f}" for env, value in in_range.items())
+    edges = []
+    for name, runs, per_p in (("normalised", norm_runs, norm_p), ("fixed", fixed_runs, fixed_p)):
+        low, high = runs.lr.min(), runs.lr.max()
+        at_edge = per_p[np.isclose(per_p.lr, low) | np.isclose(per_p.lr, high)]
+        at_edge = at_edge[at_edge.env != "mountain_car"]  # every lr ties there at -200
+        edges.append(f"{name}: " + (", ".join(f"{e} p={p:g} (lr {lr:g})" for e, p, lr in
+                                             zip(at_edge.env, at_edge.p, at_edge.lr)) or "none"))
     budget = int(norm_runs.trajectories.max())
     seeds = sorted(norm_runs.seed.unique())
     lines = [
@@ -129,6 +136,8 @@ def main(runs_dir, out_dir):
         answers.to_markdown(index=False, floatfmt=".4g"),
         "",
         "`gap_over_2se`: the best p beats p = 2 by more than two combined standard errors.",
+        "",
+        "Selected lr at an end of its grid (a wider grid might do better there): " + "; ".join(edges) + ".",
         "",
         "## Same rows from an ordinary multirun\n",
         check,
