@@ -44,17 +44,22 @@ def _max_abs(tree: PyTree) -> jax.Array:
     return jnp.max(jnp.stack([jnp.max(jnp.abs(x)) for x in jax.tree.leaves(tree)]))
 
 
-def _scaled_power_sum(tree: PyTree, p) -> tuple[jax.Array, jax.Array, jax.Array]:
-    """Returns (m, safe_m, s) with m = max|x|, s = sum (|x|/m)^p in [1, n]."""
+def _scaled_powers(tree: PyTree, p) -> tuple[jax.Array, jax.Array, PyTree]:
+    """Returns (m, s, log_u): m = max|x|, log_u = log(|x|/m) per leaf, s = sum (|x|/m)^p in [1, n].
+
+    Powers of u = |x|/m are exp(k * log_u), one log shared by every power taken
+    (XLA's pow costs a log and an exp each time); exp(-inf) = 0 covers u = 0.
+    """
     m = _max_abs(tree)
     safe_m = jnp.where(m > 0, m, 1.0)
-    s = sum(jnp.sum((jnp.abs(x) / safe_m) ** p) for x in jax.tree.leaves(tree))
-    return m, safe_m, jnp.where(m > 0, s, 1.0)
+    log_u = jax.tree.map(lambda x: jnp.log(jnp.abs(x) / safe_m), tree)
+    s = sum(jnp.sum(jnp.exp(p * lu)) for lu in jax.tree.leaves(log_u))
+    return m, jnp.where(m > 0, s, 1.0), log_u
 
 
 def _lp_norm(tree: PyTree, p) -> jax.Array:
     """||x||_p over all leaves, = m * s^(1/p); 0 at x = 0."""
-    m, _, s = _scaled_power_sum(tree, p)
+    m, s, _ = _scaled_powers(tree, p)
     return m * s ** (1.0 / p)
 
 
@@ -63,13 +68,9 @@ def _lp_link(tree: PyTree, p) -> PyTree:
 
     With u = |x|/m it equals sign(x) * u^(p-1) * m * s^((2-p)/p): every power
     is taken of a number in [0, 1] or [1, n], so nothing overflows. Maps 0 to 0.
-    Both powers of u come from one log(u) (exp(-inf) = 0 covers u = 0).
     """
-    m = _max_abs(tree)
-    safe_m = jnp.where(m > 0, m, 1.0)
-    log_u = jax.tree.map(lambda x: jnp.log(jnp.abs(x) / safe_m), tree)
-    s = sum(jnp.sum(jnp.exp(p * lu)) for lu in jax.tree.leaves(log_u))
-    scale = m * jnp.where(m > 0, s, 1.0) ** ((2.0 - p) / p)
+    m, s, log_u = _scaled_powers(tree, p)
+    scale = m * s ** ((2.0 - p) / p)
     return jax.tree.map(lambda x, lu: jnp.sign(x) * jnp.exp((p - 1.0) * lu) * scale, tree, log_u)
 
 
