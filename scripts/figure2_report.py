@@ -30,13 +30,9 @@ FINAL = 0.1  # final window: the last 10% of iterations
 SHOWN = (2.0, 3.0, 4.0, 5.0)
 
 
-def per_env(frame, fn):
-    return pd.concat([fn(g) for _, g in frame.groupby("env")], ignore_index=True)
-
-
 def selected(runs: pd.DataFrame):
     """(summary, best lr per (env, p), best p per env) of one variant."""
-    table = per_env(runs, lambda g: report.summary(g, "return_mean", FINAL))
+    table = report.per_env(runs, lambda g: report.summary(g, "return_mean", FINAL))
     per_p = report.best(table, over="lr").sort_values(["env", "p"]).reset_index(drop=True)
     # On a tie (MountainCar: every p scores -200) the best p is 2, so a tie never reads as "p != 2".
     ranked = per_p.assign(not_two=~np.isclose(per_p.p, 2.0)).sort_values(["final_mean", "not_two"],
@@ -49,7 +45,7 @@ def figure(runs, per_p, top, path, title):
     keep = per_p[per_p.p.round(3).isin(SHOWN) | per_p.set_index(["env", "p"]).index.isin(
         top.set_index(["env", "p"]).index)]
     chosen = runs.merge(keep[["env", "p", "lr"]], on=["env", "p", "lr"])
-    curve = per_env(chosen, lambda g: report.curves(g, "return_mean"))
+    curve = report.per_env(chosen, lambda g: report.curves(g, "return_mean"))
     best_p = dict(zip(top.env, top.p))
     labels = [f"{p:g}" + (" (best)" if np.isclose(p, best_p[e]) else "") + f", lr={lr:g}"
               for e, p, lr in zip(curve.env, curve.p, curve.lr)]

@@ -277,7 +277,7 @@ def _parser() -> _Parser:
     return parser
 
 
-def _per_env(frame: pd.DataFrame, fn: Callable[[pd.DataFrame], pd.DataFrame]) -> pd.DataFrame:
+def per_env(frame: pd.DataFrame, fn: Callable[[pd.DataFrame], pd.DataFrame]) -> pd.DataFrame:
     """``fn`` on each env on its own, so that each env gets its own x grid (budgets differ)."""
     return pd.concat([fn(runs) for _, runs in frame.groupby("env", dropna=False)], ignore_index=True)
 
@@ -300,7 +300,7 @@ def main(argv: Sequence[str] | None = None) -> None:
                          f"there are {', '.join(numeric)}")
     out = args.out or args.runs_dir / "report"
     try:
-        table = _per_env(frame, lambda runs: summary(runs, args.metric, args.final_window, args.x))
+        table = per_env(frame, lambda runs: summary(runs, args.metric, args.final_window, args.x))
     except ValueError as error:
         parser.error(str(error))
     written = write_tables(table, out / "summary")
@@ -312,7 +312,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     keys = config_columns(frame)
     finite = frame[_run_ok(frame, args.metric)]
     if not finite.empty:  # else every run diverged: nothing to plot
-        curve = _per_env(finite, lambda runs: curves(runs, args.metric, args.x)).merge(shown[keys], on=keys)
+        curve = per_env(finite, lambda runs: curves(runs, args.metric, args.x)).merge(shown[keys], on=keys)
         # hue from every config, not just the best: the best lr of each p is worth a label.
         written.append(plot_curves(curve, out / "curves.png", hue=_hue(table, "env"), x=args.x,
                                    ylabel=args.metric))

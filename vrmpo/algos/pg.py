@@ -49,7 +49,7 @@ class Static:
     inner_steps: int  # m - 1
     epoch_output: str  # last | uniform (Algorithm 2, line 8)
     horizon: int
-    step_size: str = "fixed"  # fixed (the paper) | normalised (vrmpo.mirror.mirror_descent)
+    step_size: str  # fixed (the paper) | normalised (vrmpo.mirror.mirror_descent)
 
     @property
     def steps_per_epoch(self) -> int:
