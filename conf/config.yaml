@@ -10,7 +10,8 @@ defaults:
 seed: 0          # first seed; the run uses seed, seed+1, ..., seed+num_seeds-1
 num_seeds: 8     # vmapped seeds
 budget:
-  trajectories: 2000   # sampled trajectories per run; epochs = budget // trajectories per epoch
+  trajectories: 2000   # trajectory form: sampled trajectories per run; epochs = budget // trajectories per epoch
+  env_steps: 1000000   # actor-critic form (Algorithm 3): env steps per run; epochs = budget // algo.epoch_steps
 sweep:           # in-process sweeps, all in one compile; null = the single algo value
   p: null        # e.g. sweep.p=[1.5,2,3] (needs algo/mirror=lp)
   lr: null       # e.g. sweep.lr=[0.001,0.01]

@@ -7,8 +7,10 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
+import yaml
 
 CLI = [sys.executable, "-m", "vrmpo.cli"]
 SMALL = ["num_seeds=2", "budget.trajectories=40"]
@@ -45,14 +47,30 @@ def test_multirun(tmp_path):
 def test_help_lists_groups_and_options(tmp_path):
     res = cli("--help", cwd=tmp_path)
     assert res.returncode == 0
-    for line in ["algo: mpo, reinforce, vpg, vrmpo", "algo/estimator: monte_carlo, recursive, running_mean",
-                 "algo/mirror: euclidean, lp", "env: acrobot, cartpole, mountain_car, short_corridor"]:
-        assert line in res.stdout
+    for line in ["algo: mpo, reinforce, vpg, vrmpo, vrmpo_ac, vrmpo_traj",
+                 "algo/estimator: monte_carlo, recursive, running_mean", "algo/mirror: euclidean, lp",
+                 "env: acrobot, cartpole, halfcheetah, hopper, inverted_double_pendulum, inverted_pendulum, mountain_car, pendulum, reacher, short_corridor, walker2d",
+                 "vrmpo_traj  recursive estimator, Algorithm 2", "vrmpo_ac    Algorithm 3",
+                 "vrmpo      the form follows the env"]:
+        assert line in res.stdout, line
 
 
 BAD = [
-    (["env=atari"], "env=atari is unknown; choose from acrobot, cartpole, mountain_car, short_corridor"),
-    (["algo=ppo"], "algo=ppo is unknown; choose from mpo, reinforce, vpg, vrmpo"),
+    (["env=atari"], "env=atari is unknown; choose from acrobot, cartpole, halfcheetah, hopper, inverted_double_pendulum, inverted_pendulum, mountain_car, pendulum, reacher, short_corridor, walker2d"),
+    (["algo=ppo"], "algo=ppo is unknown; choose from mpo, reinforce, vpg, vrmpo, vrmpo_ac, vrmpo_traj"),
+    (["env=hopper", "algo=mpo"], ("algo=mpo is a trajectory method for discrete actions, but env=hopper has "
+                                 "continuous actions; use algo=vrmpo or algo=vrmpo_ac there")),
+    (["env=cartpole", "algo=vrmpo_ac"], "algo=vrmpo_ac (Algorithm 3) needs continuous actions, but env=cartpole"),
+    (["env=hopper", "env.backend=physx"], ("env.backend='physx' is unknown; choose from generalized, mjx, "
+                                          "positional, spring")),
+    (["env=pendulum", "algo.form=tabular"], ("algo.form='tabular' is unknown; choose from actor_critic, auto, "
+                                            "trajectory")),
+    (["env=pendulum", "algo.num_envs=3"], "algo.epoch_steps=5000 must be a multiple of algo.num_envs=3"),
+    (["env=pendulum", "budget.env_steps=100"], "budget.env_steps=100 is below one epoch of algo.epoch_steps=5000"),
+    (["env=pendulum", "algo.kappa=1"], "algo.kappa must be < 1.0"),
+    (["env=pendulum", "algo.minibatch=0"], "algo.minibatch must be >= 1"),
+    (["env=pendulum", "algo.inner_steps=0"], "algo.inner_steps must be >= 1"),
+    (["env=pendulum", "algo.actor_loss=ppo"], "algo.actor_loss='ppo' is unknown; choose from likelihood, reparam"),
     (["algo.mirror.p=1"], "algo.mirror.p must be > 1.0"),
     (["algo.mirror.p=0.5"], "algo.mirror.p must be > 1.0"),
     (["algo.lr=0"], "algo.lr must be > 0.0"),
@@ -159,3 +177,58 @@ def test_report_reads_a_training_run(tmp_path):
         assert (tmp_path / "rep" / name).stat().st_size > 0, name
     summary = pd.read_csv(tmp_path / "rep" / "summary.csv")
     assert len(summary) == 2 and set(summary.seeds) == {2}
+
+
+MJX_SMOKE = ["budget.env_steps=40", "algo.epoch_steps=20", "algo.num_envs=2", "algo.start_steps=10",
+             "algo.minibatch=8", "algo.memory=100", "algo.eval_episodes=2", "algo.inner_steps=1", "num_seeds=2"]
+
+
+def test_hopper_vrmpo_is_algorithm_3_on_mjx(tmp_path):
+    """`vrmpo-train env=hopper algo=vrmpo` (tiny budget): the actor-critic form, MJX, the CSV says so."""
+    out = tmp_path / "run"
+    res = cli("env=hopper", "algo=vrmpo", "algo.mirror.p=1.5", *MJX_SMOKE, f"hydra.run.dir={out}", cwd=tmp_path,
+              timeout=600)
+    assert res.returncode == 0, res.stderr
+    assert "actor-critic form, Algorithm 3; backend mjx" in res.stdout
+    assert res.stdout.count("  epoch ") == 2 and "warp" not in res.stdout
+    frame = pd.read_csv(out / "metrics.csv")
+    assert len(frame) == 2 * 2 and set(frame.seed) == {0, 1}
+    assert frame[["env", "backend", "algo", "form"]].drop_duplicates().values.tolist() == [
+        ["hopper", "mjx", "vrmpo", "actor_critic"]]
+    assert set(frame.p.round(3)) == {1.5} and set(frame.lr.round(6)) == {0.004}
+    assert frame.env_steps.tolist() == [20, 40, 20, 40]
+    for column in ("eval_return_mean", "eval_length_mean", "critic_loss", "q_mean"):
+        assert np.isfinite(frame[column]).all(), column
+    assert (np.isfinite(frame.train_return_mean) == (frame.train_episodes > 0)).all()  # NaN: no episode ended
+    rep = subprocess.run([sys.executable, "-c", "from vrmpo.report import main; main()", str(out), "--out",
+                          str(tmp_path / "rep"), "--metric", "eval_return_mean", "--x", "env_steps"],
+                         capture_output=True, text=True, check=False)
+    assert rep.returncode == 0, rep.stderr
+    summary = pd.read_csv(tmp_path / "rep" / "summary.csv")
+    assert len(summary) == 1 and summary.seeds.item() == 2 and summary.form.item() == "actor_critic"
+    assert (frame.eval_length_mean <= 1000).all()
+
+
+def test_vrmpo_picks_its_form_by_the_env_and_matches_the_named_forms(tmp_path):
+    def job(*args):
+        res = cli(*args, "--cfg", "job", "--resolve", cwd=tmp_path)
+        assert res.returncode == 0, res.stderr
+        return yaml.safe_load(res.stdout)["algo"]
+
+    auto, ac = job("env=hopper", "algo=vrmpo"), job("env=hopper", "algo=vrmpo_ac")
+    shared = set(ac) - {"name", "form"}
+    assert {k: auto[k] for k in shared} == {k: ac[k] for k in shared}
+    discrete, traj = job("env=cartpole", "algo=vrmpo"), job("env=cartpole", "algo=vrmpo_traj")
+    shared = set(traj) - {"name", "form"}
+    assert {k: discrete[k] for k in shared} == {k: traj[k] for k in shared}
+    generalized = cli("env=inverted_pendulum", "env.backend=generalized", "--cfg", "job", cwd=tmp_path)
+    assert "backend: generalized" in generalized.stdout
+
+
+def test_trajectory_form_by_name_on_a_discrete_env(tmp_path):
+    out = tmp_path / "run"
+    res = cli("env=short_corridor", "algo=vrmpo_traj", *SMALL, f"hydra.run.dir={out}", cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    frame = pd.read_csv(out / "metrics.csv")
+    assert frame[["algo", "form", "backend"]].drop_duplicates().values.tolist() == [
+        ["vrmpo_traj", "trajectory", "jax"]]

@@ -34,7 +34,7 @@ class _Abort(BaseException):
 
 @hydra.main(config_path=_conf_dir(), config_name="config", version_base="1.3")
 def _app(cfg: DictConfig) -> None:
-    logging.getLogger("jax._src.xla_bridge").setLevel(logging.WARNING)  # Hydra's job logging is INFO
+    logging.getLogger().setLevel(logging.WARNING)  # Hydra's job logging is INFO; jax and mjx chat there
     cores = share_machine()  # before JAX starts: gymnax and the envs initialise it on import
     if cores is not None:
         print(f"joblib worker {os.getpid()}: CPU cores {list(cores)}, no GPU preallocation")

@@ -12,8 +12,11 @@ from typing import Any
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from vrmpo import envs, estimators, mirror, policies
+from vrmpo.algos import vrmpo_ac
 from vrmpo.algos.pg import EPOCH_OUTPUTS, Static
 from vrmpo.rollout import GRADIENTS
+
+FORMS = ("trajectory", "actor_critic")  # algo.form; "auto" picks by the env's action space
 
 
 class ConfigError(ValueError):
@@ -25,12 +28,21 @@ class EnvConfig:
     name: str
     horizon: int
     gamma: float
-    policy: str
+    continuous: bool
+    backend: str | None  # brax envs only (mjx, generalized, ...)
+    policy: str | None  # discrete-action envs only
     policy_options: dict[str, Any]
+
+    @property
+    def options(self) -> dict[str, Any]:
+        """Keyword arguments of ``vrmpo.envs.make``."""
+        return {} if self.backend is None else {"backend": self.backend}
 
 
 @dataclass(frozen=True)
 class AlgoConfig:
+    """The trajectory form (Algorithms 1 and 2, and REINFORCE/VPG)."""
+
     name: str
     estimator: str
     gradient: str
@@ -42,15 +54,42 @@ class AlgoConfig:
     inner_steps: int
     epoch_output: str
     step_size: str
+    form: str = "trajectory"
+
+
+@dataclass(frozen=True)
+class ActorCriticConfig:
+    """The actor-critic form of VRMPO (Algorithm 3); see ``vrmpo.algos.vrmpo_ac``."""
+
+    name: str
+    mirror: str
+    p: float
+    lr: float
+    step_size: str
+    inner_steps: int  # m - 1
+    minibatch: int  # N
+    memory: int
+    num_envs: int
+    epoch_steps: int
+    start_steps: int
+    critic_lr: float
+    kappa: float
+    exploration_std: float
+    actor_loss: str
+    actor_actions: str
+    soft_update: str
+    eval_episodes: int
+    form: str = "actor_critic"
 
 
 @dataclass(frozen=True)
 class RunConfig:
     env: EnvConfig
-    algo: AlgoConfig
+    algo: AlgoConfig | ActorCriticConfig
     seed: int
     num_seeds: int
-    trajectories: int  # budget per run
+    trajectories: int  # budget per run, trajectory form
+    env_steps: int  # budget per run, actor-critic form
     sweep_p: tuple[float, ...]  # the p values of the grid
     sweep_lr: tuple[float, ...]  # the learning rates of the grid
 
@@ -58,8 +97,17 @@ class RunConfig:
     def seeds(self) -> range:
         return range(self.seed, self.seed + self.num_seeds)
 
-    def static(self) -> Static:
+    def static(self) -> Static | vrmpo_ac.Static:
         a = self.algo
+        if isinstance(a, ActorCriticConfig):
+            epochs = self.env_steps // a.epoch_steps
+            if epochs < 1:
+                raise ConfigError(f"budget.env_steps={self.env_steps} is below one epoch of "
+                                  f"algo.epoch_steps={a.epoch_steps}")
+            return vrmpo_ac.Static(
+                a.mirror, a.step_size, epochs, a.epoch_steps // a.num_envs, a.num_envs, self.env.horizon,
+                a.memory, a.minibatch, a.inner_steps, a.start_steps, a.critic_lr, a.kappa, a.exploration_std,
+                a.actor_loss, a.actor_actions, a.soft_update, a.eval_episodes)
         per_epoch = a.big_batch + a.inner_steps * a.batch
         epochs = self.trajectories // per_epoch
         if epochs < 1:
@@ -107,21 +155,69 @@ def _grid(cfg: DictConfig, key: str, default: float, **bounds) -> tuple[float, .
     return tuple(_number(cfg, f"{key}[{i}]", float, value=v, **bounds) for i, v in enumerate(values))
 
 
-def from_hydra(cfg: DictConfig) -> RunConfig:
-    """Validates the composed Hydra config and returns it as a ``RunConfig``."""
-    policy_options = OmegaConf.to_container(cfg.env.policy, resolve=True)
-    del policy_options["name"]
-    env = EnvConfig(
-        name=_choice(cfg, "env.name", envs.ENVS),
+def _env(cfg: DictConfig) -> EnvConfig:
+    name = _choice(cfg, "env.name", envs.ENVS)
+    continuous = name in envs.CONTINUOUS
+    policy, options = None, {}
+    if not continuous:
+        options = OmegaConf.to_container(cfg.env.policy, resolve=True)
+        policy = _choice(cfg, "env.policy.name", policies.POLICIES)
+        del options["name"]
+    return EnvConfig(
+        name=name,
         horizon=_number(cfg, "env.horizon", int, low=1),
         gamma=_number(cfg, "env.gamma", float, low=0.0, high=1.0, low_open=True),
-        policy=_choice(cfg, "env.policy.name", policies.POLICIES),
-        policy_options=policy_options,
+        continuous=continuous,
+        backend=_choice(cfg, "env.backend", envs.BACKENDS) if name in envs.MUJOCO else None,
+        policy=policy,
+        policy_options=options,
     )
-    mirror_name = _choice(cfg, "algo.mirror.name", mirror.MIRRORS)
-    p = _number(cfg, "algo.mirror.p", float, low=1.0, low_open=True) if mirror_name == "lp" else 2.0
-    inner_steps = _number(cfg, "algo.inner_steps", int, low=0)
-    algo = AlgoConfig(
+
+
+def _form(cfg: DictConfig, env: EnvConfig) -> str:
+    """algo.form, with ``auto`` resolved by the env: actor_critic on continuous actions, else trajectory."""
+    form = _choice(cfg, "algo.form", (*FORMS, "auto"))
+    if form == "auto":
+        return "actor_critic" if env.continuous else "trajectory"
+    algo = OmegaConf.select(cfg, "algo.name")
+    if form == "trajectory" and env.continuous:
+        raise ConfigError(f"algo={algo} is a trajectory method for discrete actions, but env={env.name} has "
+                          f"continuous actions; use algo=vrmpo or algo=vrmpo_ac there")
+    if form == "actor_critic" and not env.continuous:
+        raise ConfigError(f"algo={algo} (Algorithm 3) needs continuous actions, but env={env.name} has "
+                          f"discrete ones; use algo=vrmpo or algo=vrmpo_traj there")
+    return form
+
+
+def _actor_critic(cfg: DictConfig, mirror_name: str, p: float) -> ActorCriticConfig:
+    num_envs = _number(cfg, "algo.num_envs", int, low=1)
+    epoch_steps = _number(cfg, "algo.epoch_steps", int, low=1)
+    if epoch_steps % num_envs:
+        raise ConfigError(f"algo.epoch_steps={epoch_steps} must be a multiple of algo.num_envs={num_envs}")
+    return ActorCriticConfig(
+        name=OmegaConf.select(cfg, "algo.name"),
+        mirror=mirror_name,
+        p=p,
+        lr=_number(cfg, "algo.lr", float, low=0.0, low_open=True),
+        step_size=_choice(cfg, "algo.step_size", mirror.STEP_SIZES),
+        inner_steps=_number(cfg, "algo.inner_steps", int, low=1),
+        minibatch=_number(cfg, "algo.minibatch", int, low=1),
+        memory=_number(cfg, "algo.memory", int, low=1),
+        num_envs=num_envs,
+        epoch_steps=epoch_steps,
+        start_steps=_number(cfg, "algo.start_steps", int, low=0),
+        critic_lr=_number(cfg, "algo.critic_lr", float, low=0.0, low_open=True),
+        kappa=_number(cfg, "algo.kappa", float, low=0.0, high=1.0, low_open=True, high_open=True),
+        exploration_std=_number(cfg, "algo.exploration_std", float, low=0.0, low_open=True),
+        actor_loss=_choice(cfg, "algo.actor_loss", vrmpo_ac.ACTOR_LOSSES),
+        actor_actions=_choice(cfg, "algo.actor_actions", vrmpo_ac.ACTOR_ACTIONS),
+        soft_update=_choice(cfg, "algo.soft_update", vrmpo_ac.SOFT_UPDATES),
+        eval_episodes=_number(cfg, "algo.eval_episodes", int, low=1),
+    )
+
+
+def _trajectory(cfg: DictConfig, mirror_name: str, p: float) -> AlgoConfig:
+    return AlgoConfig(
         name=OmegaConf.select(cfg, "algo.name"),
         estimator=_choice(cfg, "algo.estimator.name", estimators.ESTIMATORS),
         gradient=_choice(cfg, "algo.gradient", GRADIENTS),
@@ -130,10 +226,19 @@ def from_hydra(cfg: DictConfig) -> RunConfig:
         lr=_number(cfg, "algo.lr", float, low=0.0, low_open=True),
         big_batch=_number(cfg, "algo.big_batch", int, low=1),
         batch=_number(cfg, "algo.batch", int, low=1),
-        inner_steps=inner_steps,
+        inner_steps=_number(cfg, "algo.inner_steps", int, low=0),
         epoch_output=_choice(cfg, "algo.epoch_output", EPOCH_OUTPUTS),
         step_size=_choice(cfg, "algo.step_size", mirror.STEP_SIZES),
     )
+
+
+def from_hydra(cfg: DictConfig) -> RunConfig:
+    """Validates the composed Hydra config and returns it as a ``RunConfig``."""
+    env = _env(cfg)
+    form = _form(cfg, env)
+    mirror_name = _choice(cfg, "algo.mirror.name", mirror.MIRRORS)
+    p = _number(cfg, "algo.mirror.p", float, low=1.0, low_open=True) if mirror_name == "lp" else 2.0
+    algo = _actor_critic(cfg, mirror_name, p) if form == "actor_critic" else _trajectory(cfg, mirror_name, p)
     if mirror_name != "lp" and OmegaConf.select(cfg, "sweep.p") is not None:
         raise ConfigError(f"sweep.p needs algo/mirror=lp, but algo/mirror={mirror_name}")
     run = RunConfig(
@@ -142,6 +247,7 @@ def from_hydra(cfg: DictConfig) -> RunConfig:
         seed=_number(cfg, "seed", int, low=0),
         num_seeds=_number(cfg, "num_seeds", int, low=1),
         trajectories=_number(cfg, "budget.trajectories", int, low=1),
+        env_steps=_number(cfg, "budget.env_steps", int, low=1),
         sweep_p=_grid(cfg, "sweep.p", p, low=1.0, low_open=True),
         sweep_lr=_grid(cfg, "sweep.lr", algo.lr, low=0.0, low_open=True),
     )

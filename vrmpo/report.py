@@ -24,8 +24,9 @@ from matplotlib.figure import Figure
 
 from vrmpo.results import read_runs, write_csv
 
-CONFIG_COLUMNS = ("env", "algo", "estimator", "gradient", "mirror", "step_size", "p", "lr", "gamma")
-X_COLUMNS = ("trajectories", "env_steps", "iteration")
+CONFIG_COLUMNS = ("env", "backend", "algo", "form", "estimator", "gradient", "actor_loss", "mirror", "step_size", "p",
+                  "lr", "gamma")
+X_COLUMNS = ("trajectories", "env_steps", "iteration", "epoch")
 NUM_POINTS = 100
 FLOAT_FORMAT = ".5g"  # tables and labels: p and lr are float32-rounded (0.1000000015 prints as 0.1)
 

@@ -34,6 +34,30 @@ def tidy(metrics: dict[str, np.ndarray], grid: dict[str, np.ndarray], constants:
     return frame
 
 
+def tidy_epochs(metrics: dict[str, np.ndarray], grid: dict[str, np.ndarray], constants: dict[str, object],
+                iterations_per_epoch: int) -> pd.DataFrame:
+    """One row per (grid member, epoch), for the epoch-based loops (Algorithm 3).
+
+    ``metrics`` arrays are [G, K], ``env_steps`` (cumulative) and
+    ``train_episodes`` among them; adds ``epoch``, ``iteration`` (policy
+    updates so far) and ``trajectories`` (training episodes ended so far).
+    """
+    num_runs, num_epochs = next(iter(metrics.values())).shape
+    columns = {k: np.repeat(np.asarray(v), num_epochs) for k, v in grid.items()}
+    epochs = np.arange(1, num_epochs + 1)
+    columns["epoch"] = np.tile(epochs, num_runs)
+    columns["iteration"] = np.tile(epochs * iterations_per_epoch, num_runs)
+    columns["env_steps"] = np.asarray(metrics["env_steps"], np.int64).reshape(-1)
+    columns["trajectories"] = np.cumsum(np.asarray(metrics["train_episodes"], np.int64), axis=1).reshape(-1)
+    for k, v in metrics.items():
+        if k not in columns:
+            columns[k] = np.asarray(v).reshape(-1)
+    frame = pd.DataFrame(columns)
+    for i, (k, v) in enumerate(constants.items()):
+        frame.insert(i, k, v)
+    return frame
+
+
 def write_csv(frame: pd.DataFrame, path: str | os.PathLike) -> Path:
     """Writes ``frame`` to ``path`` atomically: a temporary file beside it, then a rename."""
     path = Path(path)

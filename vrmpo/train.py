@@ -1,4 +1,5 @@
-"""``build(run)`` and ``run(run, out_dir)``: the seeds x p x lr grid in one compiled, vmapped program."""
+"""``build(run)`` and ``run(run, out_dir)``: the seeds x p x lr grid in one compiled, vmapped program,
+for either form of the method (trajectory, Algorithms 1/2; actor-critic, Algorithm 3)."""
 
 from __future__ import annotations
 
@@ -13,9 +14,9 @@ import numpy as np
 import pandas as pd
 
 from vrmpo import envs, policies
-from vrmpo.algos import pg
+from vrmpo.algos import loop, pg, vrmpo_ac
 from vrmpo.config import ConfigError, RunConfig
-from vrmpo.results import METRICS_FILE, tidy, write_csv
+from vrmpo.results import METRICS_FILE, tidy, tidy_epochs, write_csv
 
 
 @dataclass(frozen=True)
@@ -45,14 +46,19 @@ def make_grid(run: RunConfig) -> Grid:
 
 
 def build(run: RunConfig):
-    """Returns (train, train_grid, static): see ``vrmpo.algos.pg.make_train``."""
-    env = envs.make(run.env.name)
+    """Returns (train, train_grid, static): see ``vrmpo.algos.pg.make_train`` / ``vrmpo_ac.make_train``."""
+    try:
+        env = envs.make(run.env.name, **run.env.options)
+    except ValueError as e:
+        raise ConfigError(str(e)) from None
+    static = run.static()
+    if run.algo.form == "actor_critic":
+        return (*vrmpo_ac.make_train(static, env), static)
     try:
         policy = policies.make(run.env.policy, env, **run.env.policy_options)
     except (TypeError, ValueError) as e:
         raise ConfigError(f"env.policy: {e}") from None
     exact = getattr(env, "exact_objective", None) if run.env.policy == "linear_softmax" else None
-    static = run.static()
     return (*pg.make_train(static, env, policy, exact), static)
 
 
@@ -63,18 +69,31 @@ def run(run: RunConfig, out_dir: str | Path, echo=print) -> pd.DataFrame:
     """
     _, train_grid, static = build(run)
     grid = make_grid(run)
-    iterations = static.epochs * static.steps_per_epoch
+    actor_critic = run.algo.form == "actor_critic"
     start = time.perf_counter()
-    echo(f"compiling {run.env.name}/{run.algo.name}: {len(grid)} runs "
-         f"({run.num_seeds} seeds x {len(run.sweep_p)} p x {len(run.sweep_lr)} lr), {iterations} iterations each")
+    runs = (f"{len(grid)} runs ({run.num_seeds} seeds x {len(run.sweep_p)} p x {len(run.sweep_lr)} lr)")
+    if actor_critic:
+        echo(f"compiling {run.env.name}/{run.algo.name} (actor-critic form, Algorithm 3; backend "
+             f"{envs.backend(run.env)}): {runs}, {static.epochs} epochs of {static.steps_per_epoch} env steps "
+             f"({static.num_envs} envs x {static.iterations} iterations) each")
+    else:
+        echo(f"compiling {run.env.name}/{run.algo.name}: {runs}, "
+             f"{static.epochs * static.steps_per_epoch} iterations each")
 
-    def progress(report: pg.Progress):
-        done = int(report.epoch) * static.steps_per_epoch
+    def progress(report: loop.Progress):
         steps = np.asarray(report.env_steps, np.int64)
+        latest = np.nanmean(np.asarray(report.return_mean))
+        elapsed = time.perf_counter() - start - compile_s
+        if actor_critic:
+            echo(f"  epoch {int(report.epoch)}/{static.epochs}, env steps {steps.mean():,.0f} per run "
+                 f"({steps.sum() / max(elapsed, 1e-9):,.0f}/s in all), eval return {latest:.2f} "
+                 f"(mean over runs), {elapsed:.1f}s")
+            return
+        iterations = static.epochs * static.steps_per_epoch
+        done = int(report.epoch) * static.steps_per_epoch
         echo(f"  iteration {done}/{iterations} ({100 * done / iterations:.0f}%), "
              f"env steps {steps.sum():,} ({steps.mean():,.0f} per run), "
-             f"latest return {np.nanmean(np.asarray(report.return_mean)):.2f} (mean over runs), "
-             f"{time.perf_counter() - start - compile_s:.1f}s")
+             f"latest return {latest:.2f} (mean over runs), {elapsed:.1f}s")
 
     compiled = jax.jit(lambda k, h: train_grid(k, h, progress)).lower(grid.keys(), grid.hparams()).compile()
     compile_s = time.perf_counter() - start
@@ -86,13 +105,19 @@ def run(run: RunConfig, out_dir: str | Path, echo=print) -> pd.DataFrame:
     return frame
 
 
-def to_frame(run: RunConfig, static: pg.Static, grid: Grid, metrics) -> pd.DataFrame:
+def to_frame(run: RunConfig, static, grid: Grid, metrics) -> pd.DataFrame:
     a = run.algo
-    constants = {"env": run.env.name, "algo": a.name, "estimator": a.estimator, "gradient": a.gradient,
-                 "mirror": a.mirror, "step_size": a.step_size}
+    metrics = {k: np.asarray(v) for k, v in metrics.items()}
     columns = {"p": grid.p, "lr": grid.lr, "seed": grid.seeds}
-    frame = tidy({k: np.asarray(v) for k, v in metrics.items()}, columns, constants,
-                 static.trajectories_per_iteration())
+    head = {"env": run.env.name, "backend": envs.backend(run.env), "algo": a.name, "form": a.form}
+    if a.form == "actor_critic":
+        constants = {**head, "actor_loss": a.actor_loss, "mirror": a.mirror, "step_size": a.step_size}
+        frame = tidy_epochs(metrics, columns, constants, static.iterations)
+        frame = frame[[*frame.columns.drop(list(vrmpo_ac.METRICS)), *vrmpo_ac.METRICS]]
+    else:
+        constants = {**head, "estimator": a.estimator, "gradient": a.gradient, "mirror": a.mirror,
+                     "step_size": a.step_size}
+        frame = tidy(metrics, columns, constants, static.trajectories_per_iteration())
     frame.insert(frame.columns.get_loc("seed"), "gamma", run.env.gamma)
     return frame
 
@@ -100,10 +125,14 @@ def to_frame(run: RunConfig, static: pg.Static, grid: Grid, metrics) -> pd.DataF
 def summary(run: RunConfig, frame: pd.DataFrame, compile_s: float, run_s: float, path) -> str:
     """One line: the final-window value over the runs, the budget, the timings and the CSV."""
     last = frame[frame.iteration > 0.9 * frame.iteration.max()]
-    value = "value_exact" if "value_exact" in frame else "return_mean"
+    if run.algo.form == "actor_critic":
+        value, budget = "eval_return_mean", f"{int(frame.env_steps.max()):,} env steps"
+    else:
+        value = "value_exact" if "value_exact" in frame else "return_mean"
+        budget = f"{int(frame.trajectories.max())} trajectories"
     finals = last.groupby(["seed", "p", "lr"])[value].mean()
     ok = finals[np.isfinite(finals)]
     failed = f" ({len(finals) - len(ok)} runs non-finite, left out)" if len(ok) < len(finals) else ""
     return (f"{run.env.name}/{run.algo.name}: {value} over the last 10% = {ok.mean():.3f} "
-            f"+- {ok.std(ddof=0):.3f} across {len(ok)} runs{failed}, {int(frame.trajectories.max())} "
-            f"trajectories each; compile {compile_s:.1f}s, run {run_s:.1f}s -> {path}")
+            f"+- {ok.std(ddof=0):.3f} across {len(ok)} runs{failed}, {budget} each; "
+            f"compile {compile_s:.1f}s, run {run_s:.1f}s -> {path}")

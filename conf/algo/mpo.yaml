@@ -3,6 +3,7 @@ defaults:
   - mirror: lp
   - estimator: running_mean
 name: mpo
+form: trajectory        # discrete-action envs
 lr: 0.0003
 gradient: reward_to_go  # full_return (eq. 21 as written) | reward_to_go (G(PO)MDP)
 big_batch: 1            # N1: one trajectory per iteration, as in Algorithm 1

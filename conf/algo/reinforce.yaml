@@ -3,6 +3,7 @@ defaults:
   - mirror: euclidean
   - estimator: monte_carlo
 name: reinforce
+form: trajectory        # discrete-action envs
 lr: 0.0003
 gradient: reward_to_go  # full_return (eq. 14) | reward_to_go (G(PO)MDP)
 big_batch: 1            # N1: trajectories per iteration

@@ -3,6 +3,7 @@ defaults:
   - mirror: euclidean
   - estimator: monte_carlo
 name: vpg
+form: trajectory        # discrete-action envs
 lr: 0.0001
 gradient: full_return   # full_return (eq. 14) | reward_to_go (G(PO)MDP)
 big_batch: 1            # N1: trajectories per iteration

@@ -23,6 +23,7 @@ import optax
 
 from vrmpo import estimators
 from vrmpo import mirror as mirror_lib
+from vrmpo.algos import loop
 from vrmpo.rollout import policy_gradient, rollout, step_weights
 
 EPOCH_OUTPUTS = ("last", "uniform")
@@ -61,14 +62,6 @@ class Static:
         return np.tile(np.asarray(epoch, np.int64), self.epochs)
 
 
-class Progress(NamedTuple):
-    """What a progress callback receives, for the whole grid at once."""
-
-    epoch: jax.Array  # [] epochs done
-    env_steps: jax.Array  # [G] env steps sampled so far by each run
-    return_mean: jax.Array  # [G] mean return at each run's latest iteration
-
-
 def make_train(static: Static, env, policy, exact_objective: Callable | None = None):
     """Returns ``(train, train_grid)``, both pure and jittable.
 
@@ -82,7 +75,7 @@ def make_train(static: Static, env, policy, exact_objective: Callable | None = N
     ``train_grid(keys [G], hparams [G], progress=None) -> metrics [G, K * m]``
     runs G members in lockstep, vmapped inside one scan over epochs, and equals
     ``vmap(train)``. If given, ``progress(Progress)`` is called on the host
-    about 20 times per run (a ``jax.debug.callback``), once for the whole grid.
+    about 20 times per run (``vrmpo.algos.loop.train_grid``).
     """
 
     def start(key: jax.Array, hp: HParams):
@@ -90,32 +83,20 @@ def make_train(static: Static, env, policy, exact_objective: Callable | None = N
         params = policy.init(init_key)
         return (params, _optimizer(static, hp).init(params)), jax.random.split(key, static.epochs)
 
-    def epoch(carry, hp: HParams, key: jax.Array):
+    def epoch(carry, hp: HParams, key: jax.Array, k):
+        del k
         return _epoch(static, env, policy, exact_objective, _optimizer(static, hp), hp, carry, key)
 
+    def summarise(metrics):  # metrics of one epoch, each [m]
+        return jnp.sum(metrics["steps"]), metrics["return_mean"][-1]
+
     def train(key: jax.Array, hp: HParams) -> dict[str, jax.Array]:
-        carry, keys = start(key, hp)
-        _, metrics = jax.lax.scan(lambda c, k: epoch(c, hp, k), carry, keys)
+        metrics = loop.train_one(start, epoch, static.epochs, key, hp)
         return jax.tree.map(lambda x: x.reshape(-1), metrics)
 
     def train_grid(keys: jax.Array, hp: HParams, progress: Callable | None = None):
-        carry, epoch_keys = jax.vmap(start)(keys, hp)  # epoch_keys [G, K]
-        every = max(1, static.epochs // 20)
-
-        def body(carry, xs):
-            carry, steps = carry
-            k, key = xs
-            carry, metrics = jax.vmap(epoch)(carry, hp, key)  # metrics [G, m]
-            steps = steps + jnp.sum(metrics["steps"], axis=1).astype(jnp.int32)
-            if progress is not None:
-                report = Progress(k + 1, steps, metrics["return_mean"][:, -1])
-                jax.lax.cond((k + 1) % every == 0, lambda r: jax.debug.callback(progress, r, ordered=True),
-                             lambda r: None, report)
-            return (carry, steps), metrics
-
-        steps = jnp.zeros(len(keys), jnp.int32)
-        _, metrics = jax.lax.scan(body, (carry, steps), (jnp.arange(static.epochs), jnp.swapaxes(epoch_keys, 0, 1)))
-        return jax.tree.map(lambda x: jnp.swapaxes(x, 0, 1).reshape(len(keys), -1), metrics)
+        metrics = loop.train_grid(start, epoch, summarise, static.epochs, keys, hp, progress)
+        return jax.tree.map(lambda x: x.reshape(len(keys), -1), metrics)
 
     return train, train_grid
 

@@ -1,23 +1,55 @@
-"""Environment registry: YAML names a key of ``ENVS``; ``make`` builds it."""
+"""Environment registry: YAML names a key of ``ENVS``; ``make`` builds it.
+
+Discrete-action envs have ``num_actions``; those in ``CONTINUOUS`` have
+``obs_size``, ``action_size`` and ``action_high`` (actions in [-high, high]).
+brax is imported only when a MuJoCo task is made, since importing it is slow.
+"""
 
 from __future__ import annotations
 
+import contextlib
+import io
+import warnings
 from collections.abc import Callable
 from functools import partial
 
 from vrmpo.envs.classic_control import GymnaxEnv
 from vrmpo.envs.short_corridor import ShortCorridor
 
-ENVS: dict[str, Callable[[], object]] = {
+
+def _brax(brax_name: str, backend: str = "mjx"):
+    # mujoco.mjx prints that its optional warp backend is missing; brax warns it is unmaintained.
+    with contextlib.redirect_stdout(io.StringIO()), warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="Brax System", category=UserWarning)
+        from vrmpo.envs.mjx import BraxEnv
+
+        return BraxEnv(brax_name, backend)
+
+
+BACKENDS = ("mjx", "generalized", "positional", "spring")  # brax's; see vrmpo.envs.mjx
+MUJOCO = ("hopper", "walker2d", "halfcheetah", "reacher", "inverted_pendulum", "inverted_double_pendulum")
+
+CONTINUOUS = frozenset({"pendulum", *MUJOCO})
+
+ENVS: dict[str, Callable[..., object]] = {
     "short_corridor": ShortCorridor,
     "cartpole": partial(GymnaxEnv, "CartPole-v1"),
     "acrobot": partial(GymnaxEnv, "Acrobot-v1"),
     "mountain_car": partial(GymnaxEnv, "MountainCar-v0"),
+    "pendulum": partial(GymnaxEnv, "Pendulum-v1"),
+    **{name: partial(_brax, name) for name in MUJOCO},
 }
 
 
-def make(name: str):
-    """The registered environment ``name``."""
+def backend(env_config) -> str:
+    """The simulator a run used, for the CSV: brax's backend for MuJoCo tasks, else gymnax or jax."""
+    if env_config.backend is not None:
+        return env_config.backend
+    return "jax" if env_config.name == "short_corridor" else "gymnax"
+
+
+def make(name: str, **options):
+    """The registered environment ``name``; ``options`` (e.g. ``backend``) go to its constructor."""
     if name not in ENVS:
         raise KeyError(f"unknown env {name!r}; choose from {sorted(ENVS)}")
-    return ENVS[name]()
+    return ENVS[name](**options)

@@ -1,8 +1,10 @@
-"""Classic control from gymnax: CartPole-v1, Acrobot-v1 and MountainCar-v0 (paper Section 6.1, D.1).
+"""Classic control from gymnax: CartPole-v1, Acrobot-v1 and MountainCar-v0 (paper Section 6.1, D.1),
+and Pendulum-v1, a cheap continuous-action task for Algorithm 3 and the baselines.
 
 ``GymnaxEnv`` calls gymnax's ``reset_env`` / ``step_env``, which neither
 auto-reset nor apply the time limit; the rollout horizon (500, 500 and 200
-steps, Gym's limits) does the truncation, so terminated and truncated stay apart.
+steps, Gym's limits; 200 for Pendulum) does the truncation, so terminated and
+truncated stay apart.
 Transitions are tested against gymnasium's from the same states.
 """
 
@@ -14,12 +16,23 @@ import jax.numpy as jnp
 
 
 class GymnaxEnv:
-    """Pure reset/step over one gymnax environment with its default parameters."""
+    """Pure reset/step over one gymnax environment with its default parameters.
+
+    Discrete action spaces give ``num_actions``; a box gives ``action_size``
+    and the symmetric bound ``action_high`` (actions in [-high, high]).
+    """
 
     def __init__(self, gymnax_id: str):
         self._env, self._params = gymnax.make(gymnax_id)
-        self.num_actions = int(self._env.action_space(self._params).n)
+        space = self._env.action_space(self._params)
         self.obs_shape = tuple(self._env.observation_space(self._params).shape)
+        self.continuous = isinstance(space, gymnax.environments.spaces.Box)
+        if self.continuous:
+            self.obs_size = int(self.obs_shape[0])
+            self.action_size = int(space.shape[0]) if space.shape else 1
+            self.action_high = float(space.high)
+        else:
+            self.num_actions = int(space.n)
 
     def reset(self, key: jax.Array):
         return self._env.reset_env(key, self._params)

@@ -12,6 +12,8 @@ footer: |
     vrmpo-train -m algo=mpo,vrmpo algo.mirror.p=1.5,2,3 seed=0,1
     vrmpo-train hydra.run.dir=runs/demo
     vrmpo-train env=cartpole algo=vrmpo          # tuned/cartpole_vrmpo.yaml applies
+    vrmpo-train env=hopper algo=vrmpo algo.mirror.p=1.5   # Algorithm 3 on MJX Hopper
+    vrmpo-train env=pendulum budget.env_steps=20000 algo.epoch_steps=1000 algo.num_envs=4
     vrmpo-train +experiment=figure2              # Figure 2: 3 envs x 5 lr jobs, 5 seeds x 13 p each
     vrmpo-train -m hydra/launcher=joblib hydra.launcher.n_jobs=2 seed=0,1   # parallel jobs
   Read many runs back: vrmpo-report RUNS_DIR (tables and figures; vrmpo-report --help).
@@ -30,7 +32,15 @@ template: |
     vpg        monte_carlo estimator, full return R(tau) on every step (eq. 14)
     reinforce  monte_carlo estimator, reward-to-go (G(PO)MDP)
     mpo        running_mean estimator, Algorithm 1 (eq. 20-23)
-    vrmpo      recursive estimator, Algorithm 2 (eq. 25-26)
+    vrmpo      the form follows the env (algo.form=auto; the CSV's form column says which ran):
+                 discrete actions: vrmpo_traj; continuous actions: vrmpo_ac
+    vrmpo_traj  recursive estimator, Algorithm 2 (eq. 25-26): trajectories, discrete actions
+    vrmpo_ac    Algorithm 3 (D.2): off-policy actor-critic, replay memory, two critics, recursive
+                l_p mirror steps for the actor; continuous actions (pendulum, MuJoCo on MJX)
+
+  Trajectory methods spend budget.trajectories; Algorithm 3 spends budget.env_steps in epochs of
+  algo.epoch_steps, each followed by a deterministic evaluation. MuJoCo envs run on brax's MJX
+  backend (env.backend=mjx in conf/env/*.yaml; overridable, recorded in the CSV).
 
   == Config (override any key: foo.bar=value) ==
   $CONFIG

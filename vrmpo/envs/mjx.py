@@ -1,0 +1,43 @@
+"""MuJoCo tasks from brax's environments, on the backend the config names (paper Section 6.2).
+
+brax's classes default to the ``generalized`` backend, so the env configs
+name ``mjx`` explicitly. brax envs neither auto-reset nor apply a time limit:
+the training loop cuts episodes at the env config's ``horizon`` (Gym's 1000
+steps) and keeps that truncation apart from brax's own ``done``, which is
+termination (an unhealthy hopper, a fallen pendulum).
+
+Actions are in [-1, 1] for every task: the actuators' control ranges are
+[-1, 1], except inverted_pendulum, whose brax class rescales [-1, 1] to its
+[-3, 3] itself.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+from brax import envs as brax_envs
+
+from vrmpo.envs import BACKENDS
+
+
+class BraxEnv:
+    """Pure reset/step over one brax environment: ``obs [obs_size]``, ``action [action_size]``."""
+
+    action_high = 1.0
+
+    def __init__(self, brax_name: str, backend: str):
+        if backend not in BACKENDS:
+            raise ValueError(f"env.backend={backend!r} is unknown; choose from {', '.join(BACKENDS)}")
+        self._env = brax_envs.get_environment(brax_name, backend=backend)
+        self.obs_size = int(self._env.observation_size)
+        self.action_size = int(self._env.action_size)
+
+    def reset(self, key: jax.Array):
+        state = self._env.reset(key)
+        return state.obs, state
+
+    def step(self, key: jax.Array, state, action: jax.Array):
+        """Returns (obs, state, reward, terminated); brax's step is deterministic, so ``key`` is unused."""
+        del key
+        state = self._env.step(state, action)
+        return state.obs, state, jnp.asarray(state.reward, jnp.float32), state.done > 0
