@@ -70,7 +70,7 @@ BAD = [
     (["env=pendulum", "algo.kappa=1"], "algo.kappa must be < 1.0"),
     (["env=pendulum", "algo.minibatch=0"], "algo.minibatch must be >= 1"),
     (["env=pendulum", "algo.inner_steps=0"], "algo.inner_steps must be >= 1"),
-    (["env=pendulum", "algo.actor_loss=ppo"], "algo.actor_loss='ppo' is unknown; choose from likelihood, reparam"),
+    (["env=pendulum", "algo.actor_loss=ppo"], "algo.actor_loss='ppo' is unknown; choose from likelihood, literal, reparam"),
     (["algo.mirror.p=1"], "algo.mirror.p must be > 1.0"),
     (["algo.mirror.p=0.5"], "algo.mirror.p must be > 1.0"),
     (["algo.lr=0"], "algo.lr must be > 0.0"),

@@ -20,7 +20,7 @@ TINY = ["env=pendulum", "budget.env_steps=120", "algo.epoch_steps=60", "algo.num
 
 def _static(**changes) -> vrmpo_ac.Static:
     base = vrmpo_ac.Static(mirror="lp", step_size="fixed", epochs=2, iterations=30, num_envs=2, horizon=200,
-                           memory=500, batch=16, inner_steps=2, start_steps=20, critic_lr=1e-3, kappa=0.995,
+                           memory=500, minibatch=16, inner_steps=2, start_steps=20, critic_lr=1e-3, kappa=0.995,
                            exploration_std=0.2, actor_loss="likelihood", actor_actions="policy",
                            soft_update="target", eval_episodes=2)
     return dataclasses.replace(base, **changes)
@@ -72,6 +72,7 @@ def _fixed_batches(m: int, obs_size=3, action_size=1):
 
 @pytest.mark.parametrize("actor_loss, actor_actions, p", [("likelihood", "policy", 1.5),
                                                           ("likelihood", "replay", 3.0),
+                                                          ("literal", "policy", 2.0),
                                                           ("reparam", "policy", 2.0)])
 def test_recursive_actor_estimate_equals_exact_recomputation(actor_loss, actor_actions, p):
     """G_{k,0} = g_0(theta_0), G_{k,t} = G_{k,t-1} + g_t(theta_t) - g_t(theta_{t-1}) (eq. 69-72), each
@@ -98,8 +99,9 @@ def test_recursive_actor_estimate_equals_exact_recomputation(actor_loss, actor_a
         if actor_loss == "reparam":
             return jax.grad(lambda th: -jnp.mean(q_of(networks.actor_apply(th, batch.obs) + sigma * noise)))(theta)
         a = jnp.clip(now + sigma * noise, -1, 1) if actor_actions == "policy" else batch.action
-        adv = q_of(a) - q_of(now)
-        adv = adv / (jnp.std(adv) + 1e-6)
+        adv = q_of(a)
+        if actor_loss == "likelihood":
+            adv = (adv - q_of(now)) / (jnp.std(adv - q_of(now)) + 1e-6)
         logp = lambda th: -0.5 * jnp.sum((a - networks.actor_apply(th, batch.obs)) ** 2, -1) / sigma**2
         return jax.grad(lambda th: -jnp.mean(logp(th) * adv))(theta)
 
@@ -177,6 +179,7 @@ def test_train_grid_equals_lone_runs_and_metrics_are_finite():
 
 
 @pytest.mark.parametrize("extra", [["algo.soft_update=online"], ["algo.actor_loss=reparam"],
+                                   ["algo.actor_loss=literal"],
                                    ["algo.actor_actions=replay", "algo.step_size=normalised"]])
 def test_the_documented_choices_run(extra, run_config, tmp_path):
     frame = train.run(run_config(*TINY, "num_seeds=1", *extra), tmp_path, **QUIET)

@@ -62,23 +62,10 @@ class ActorCriticConfig:
     """The actor-critic form of VRMPO (Algorithm 3); see ``vrmpo.algos.vrmpo_ac``."""
 
     name: str
-    mirror: str
     p: float
     lr: float
-    step_size: str
-    inner_steps: int  # m - 1
-    minibatch: int  # N
-    memory: int
-    num_envs: int
     epoch_steps: int
-    start_steps: int
-    critic_lr: float
-    kappa: float
-    exploration_std: float
-    actor_loss: str
-    actor_actions: str
-    soft_update: str
-    eval_episodes: int
+    settings: vrmpo_ac.Settings
     form: str = "actor_critic"
 
 
@@ -104,10 +91,8 @@ class RunConfig:
             if epochs < 1:
                 raise ConfigError(f"budget.env_steps={self.env_steps} is below one epoch of "
                                   f"algo.epoch_steps={a.epoch_steps}")
-            return vrmpo_ac.Static(
-                a.mirror, a.step_size, epochs, a.epoch_steps // a.num_envs, a.num_envs, self.env.horizon,
-                a.memory, a.minibatch, a.inner_steps, a.start_steps, a.critic_lr, a.kappa, a.exploration_std,
-                a.actor_loss, a.actor_actions, a.soft_update, a.eval_episodes)
+            return vrmpo_ac.Static(**vars(a.settings), epochs=epochs,
+                                   iterations=a.epoch_steps // a.settings.num_envs, horizon=self.env.horizon)
         per_epoch = a.big_batch + a.inner_steps * a.batch
         epochs = self.trajectories // per_epoch
         if epochs < 1:
@@ -194,17 +179,13 @@ def _actor_critic(cfg: DictConfig, mirror_name: str, p: float) -> ActorCriticCon
     epoch_steps = _number(cfg, "algo.epoch_steps", int, low=1)
     if epoch_steps % num_envs:
         raise ConfigError(f"algo.epoch_steps={epoch_steps} must be a multiple of algo.num_envs={num_envs}")
-    return ActorCriticConfig(
-        name=OmegaConf.select(cfg, "algo.name"),
+    settings = vrmpo_ac.Settings(
         mirror=mirror_name,
-        p=p,
-        lr=_number(cfg, "algo.lr", float, low=0.0, low_open=True),
         step_size=_choice(cfg, "algo.step_size", mirror.STEP_SIZES),
-        inner_steps=_number(cfg, "algo.inner_steps", int, low=1),
-        minibatch=_number(cfg, "algo.minibatch", int, low=1),
-        memory=_number(cfg, "algo.memory", int, low=1),
         num_envs=num_envs,
-        epoch_steps=epoch_steps,
+        memory=_number(cfg, "algo.memory", int, low=1),
+        minibatch=_number(cfg, "algo.minibatch", int, low=1),
+        inner_steps=_number(cfg, "algo.inner_steps", int, low=1),
         start_steps=_number(cfg, "algo.start_steps", int, low=0),
         critic_lr=_number(cfg, "algo.critic_lr", float, low=0.0, low_open=True),
         kappa=_number(cfg, "algo.kappa", float, low=0.0, high=1.0, low_open=True, high_open=True),
@@ -214,6 +195,8 @@ def _actor_critic(cfg: DictConfig, mirror_name: str, p: float) -> ActorCriticCon
         soft_update=_choice(cfg, "algo.soft_update", vrmpo_ac.SOFT_UPDATES),
         eval_episodes=_number(cfg, "algo.eval_episodes", int, low=1),
     )
+    return ActorCriticConfig(OmegaConf.select(cfg, "algo.name"), p,
+                             _number(cfg, "algo.lr", float, low=0.0, low_open=True), epoch_steps, settings)
 
 
 def _trajectory(cfg: DictConfig, mirror_name: str, p: float) -> AlgoConfig:

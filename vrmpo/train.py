@@ -111,7 +111,7 @@ def to_frame(run: RunConfig, static, grid: Grid, metrics) -> pd.DataFrame:
     columns = {"p": grid.p, "lr": grid.lr, "seed": grid.seeds}
     head = {"env": run.env.name, "backend": envs.backend(run.env), "algo": a.name, "form": a.form}
     if a.form == "actor_critic":
-        constants = {**head, "actor_loss": a.actor_loss, "mirror": a.mirror, "step_size": a.step_size}
+        constants = {**head, "actor_loss": static.actor_loss, "mirror": static.mirror, "step_size": static.step_size}
         frame = tidy_epochs(metrics, columns, constants, static.iterations)
         frame = frame[[*frame.columns.drop(list(vrmpo_ac.METRICS)), *vrmpo_ac.METRICS]]
     else:

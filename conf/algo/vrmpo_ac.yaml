@@ -16,7 +16,7 @@ start_steps: 10000      # env steps of uniform random actions before learning (s
 critic_lr: 0.001        # Adam step of both critics (eq. 75 minimises by gradient steps)
 kappa: 0.995            # soft update (Algorithm 3's last lines); 1 - kappa is TD3's tau = 0.005
 exploration_std: 0.2    # sigma of pi(a|s) = N(tanh f(s), sigma^2), actions in [-1, 1] before scaling
-actor_loss: likelihood  # likelihood: -log pi(a|s) * normalised advantage of min_j Q_j (the paper) | reparam
+actor_loss: likelihood  # likelihood: -log pi(a|s) * normalised advantage of min_j Q_j | literal: * min_j Q_j | reparam
 actor_actions: policy   # policy: a ~ pi_theta at replay states | replay: the stored actions (the box as written)
 soft_update: target     # target: soft-updated target networks | online: the online params become the average
 eval_episodes: 10       # deterministic episodes after each epoch

@@ -31,14 +31,15 @@ def train_one(start: Callable, epoch: Callable, epochs: int, key: jax.Array, hp)
 
 
 def train_grid(start: Callable, epoch: Callable, summarise: Callable, epochs: int, keys: jax.Array, hp,
-               progress: Callable | None = None):
+               progress: Callable | None = None, every: int | None = None):
     """G runs in lockstep, vmapped inside one scan over epochs: metrics [G, K, ...], equal to vmap(train_one).
 
-    If given, ``progress(Progress)`` is called on the host about 20 times per
-    run (a ``jax.debug.callback``), once for the whole grid.
+    If given, ``progress(Progress)`` is called on the host (a
+    ``jax.debug.callback``, once for the whole grid) after every ``every``
+    epochs; by default about 20 times per run.
     """
     carry, epoch_keys = jax.vmap(start)(keys, hp)  # epoch_keys [G, K]
-    every = max(1, epochs // 20)
+    every = every or max(1, epochs // 20)
 
     def body(carry, xs):
         carry, steps = carry

@@ -32,6 +32,8 @@ Where the box is ambiguous, these are the choices (config keys in brackets):
   scale; both are fixed per mini-batch, so delta_{k,t} still compares one
   function at two thetas. ``reparam`` is L = -min_j Q_j(s, tanh f_theta(s) + sigma eps)
   with eps shared by both terms, the pathwise gradient of the same objective.
+  ``literal`` is -log pi_theta(a|s) * min_j Q_j(s, a) with neither baseline nor
+  scaling, the box word for word.
 - Critic target: eq. 74 regresses Q_omega on the previous critic, which alone
   never sees a reward, so the target is the TD one,
   y = r + gamma (1 - terminated) min_j Q_{bar omega_j}(s', a'), a' ~ pi_{bar theta}(.|s'),
@@ -60,23 +62,20 @@ from vrmpo import mirror as mirror_lib
 from vrmpo.algos import loop
 from vrmpo.algos.pg import HParams
 
-ACTOR_LOSSES = ("likelihood", "reparam")
+ACTOR_LOSSES = ("likelihood", "literal", "reparam")
 ACTOR_ACTIONS = ("policy", "replay")
 SOFT_UPDATES = ("target", "online")
 
 
 @dataclass(frozen=True)
-class Static:
-    """Choices fixed at compile time; counts are per run."""
+class Settings:
+    """Algorithm 3's choices, as the algo.* config keys name them."""
 
     mirror: str
     step_size: str  # fixed | normalised (vrmpo.mirror.mirror_descent)
-    epochs: int
-    iterations: int  # per epoch; each is one step of every env
-    num_envs: int
-    horizon: int  # episode length; longer episodes are truncated
+    num_envs: int  # envs stepped per iteration
     memory: int  # |D|
-    batch: int  # N
+    minibatch: int  # N
     inner_steps: int  # m - 1
     start_steps: int  # env steps of uniform random actions before learning
     critic_lr: float
@@ -86,6 +85,15 @@ class Static:
     actor_actions: str
     soft_update: str
     eval_episodes: int
+
+
+@dataclass(frozen=True)
+class Static(Settings):
+    """Everything fixed at compile time; counts are per run."""
+
+    epochs: int
+    iterations: int  # per epoch; each is one step of every env
+    horizon: int  # episode length; longer episodes are truncated
 
     @property
     def start_iterations(self) -> int:
@@ -152,8 +160,10 @@ def actor_grad_fn(static: Static, batch: replay.Transitions, critic, theta_now, 
     mean_now = networks.actor_apply(theta_now, batch.obs)
     action = jnp.clip(mean_now + sigma * noise, -1.0, 1.0) if static.actor_actions == "policy" else batch.action
     q = min_q(critic, batch.obs, action)
-    advantage = q - min_q(critic, batch.obs, mean_now)
-    advantage = advantage / (jnp.std(advantage) + 1e-6)
+    advantage = q
+    if static.actor_loss == "likelihood":
+        advantage = q - min_q(critic, batch.obs, mean_now)
+        advantage = advantage / (jnp.std(advantage) + 1e-6)
 
     def loss(theta):  # -log N(a; tanh f_theta(s), sigma^2 I) * A, up to a constant
         log_prob = -0.5 * jnp.sum((action - networks.actor_apply(theta, batch.obs)) ** 2, -1) / sigma**2
@@ -229,8 +239,8 @@ def make_train(static: Static, env):
     ``eval_return_mean`` and ``eval_length_mean`` of ``eval_episodes``
     deterministic episodes at the end of the epoch, ``critic_loss`` and
     ``q_mean`` (min_j Q on the actor's mini-batches) averaged over the epoch.
-    ``train_grid(keys [G], hparams [G], progress=None)`` gives each [G, K] and
-    equals ``vmap(train)``.
+    ``train_grid(keys [G], hparams [G], progress=None)`` gives each [G, K],
+    equals ``vmap(train)`` and reports progress after every epoch.
     """
     obs_size, action_size, high = env.obs_size, env.action_size, env.action_high
     sigma = static.exploration_std
@@ -250,7 +260,7 @@ def make_train(static: Static, env):
     def update_actor(nets: Nets, memory, hp: HParams, key):
         def grad_fn_at(theta, key):
             batch_key, noise_key = jax.random.split(key)
-            return actor_grad_fn(static, replay.sample(memory, batch_key, static.batch), nets.critic, theta,
+            return actor_grad_fn(static, replay.sample(memory, batch_key, static.minibatch), nets.critic, theta,
                                  noise_key)
 
         keys = jax.random.split(key, 1 + static.inner_steps)
@@ -263,7 +273,7 @@ def make_train(static: Static, env):
         def step(carry, key):
             critic, opt_state = carry
             batch_key, action_key = jax.random.split(key)
-            batch = replay.sample(memory, batch_key, static.batch)
+            batch = replay.sample(memory, batch_key, static.minibatch)
             next_action = explore(nets.actor_target, batch.next_obs, action_key, sigma)
             target = batch.reward + hp.gamma * (1.0 - batch.terminated) * min_q(
                 nets.critic_target, batch.next_obs, next_action)
@@ -361,6 +371,6 @@ def make_train(static: Static, env):
         return loop.train_one(start, epoch, static.epochs, key, hp)
 
     def train_grid(keys: jax.Array, hp: HParams, progress: Callable | None = None):
-        return loop.train_grid(start, epoch, summarise, static.epochs, keys, hp, progress)
+        return loop.train_grid(start, epoch, summarise, static.epochs, keys, hp, progress, every=1)
 
     return train, train_grid
