@@ -35,8 +35,8 @@ def mlp_apply(params, x: jax.Array) -> jax.Array:
     return x @ w + b
 
 
-def actor_init(key: jax.Array, obs_size: int, action_size: int, hidden: Sequence[int] = HIDDEN):
-    return mlp_init(key, [obs_size, *hidden, action_size])
+def actor_init(key: jax.Array, obs_size: int, action_size: int):
+    return mlp_init(key, [obs_size, *HIDDEN, action_size])
 
 
 def actor_apply(params, obs: jax.Array) -> jax.Array:
@@ -44,10 +44,9 @@ def actor_apply(params, obs: jax.Array) -> jax.Array:
     return jnp.tanh(mlp_apply(params, obs))
 
 
-def critic_init(key: jax.Array, obs_size: int, action_size: int, hidden: Sequence[int] = HIDDEN,
-                num: int = 2):
-    """``num`` independent critics, their params stacked on a leading axis of size ``num``."""
-    return jax.vmap(lambda k: mlp_init(k, [obs_size + action_size, *hidden, 1]))(jax.random.split(key, num))
+def critic_init(key: jax.Array, obs_size: int, action_size: int):
+    """The pair of independent critics of double Q, their params stacked on a leading axis of size 2."""
+    return jax.vmap(lambda k: mlp_init(k, [obs_size + action_size, *HIDDEN, 1]))(jax.random.split(key, 2))
 
 
 def critic_apply(params, obs: jax.Array, action: jax.Array) -> jax.Array:

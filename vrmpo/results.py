@@ -28,10 +28,7 @@ def tidy(metrics: dict[str, np.ndarray], grid: dict[str, np.ndarray], constants:
     for k, v in metrics.items():
         if k != "steps":
             columns[k] = np.asarray(v).reshape(-1)
-    frame = pd.DataFrame(columns)
-    for i, (k, v) in enumerate(constants.items()):
-        frame.insert(i, k, v)
-    return frame
+    return _with_constants(columns, constants)
 
 
 def tidy_epochs(metrics: dict[str, np.ndarray], grid: dict[str, np.ndarray], constants: dict[str, object],
@@ -52,6 +49,11 @@ def tidy_epochs(metrics: dict[str, np.ndarray], grid: dict[str, np.ndarray], con
     for k, v in metrics.items():
         if k not in columns:
             columns[k] = np.asarray(v).reshape(-1)
+    return _with_constants(columns, constants)
+
+
+def _with_constants(columns: dict[str, np.ndarray], constants: dict[str, object]) -> pd.DataFrame:
+    """The frame of ``columns`` with one leading column per constant, in order."""
     frame = pd.DataFrame(columns)
     for i, (k, v) in enumerate(constants.items()):
         frame.insert(i, k, v)

@@ -25,8 +25,8 @@ Where the box is ambiguous, these are the choices (config keys in brackets):
   theta_{k,t-1} term too, as eq. 69 takes both gradients at the same (s_i, a_i).
   ``replay`` uses the stored actions, as the box reads; they come from older
   policies, so grad log pi * Q is then not the gradient of E_{a~pi} Q.
-- Actor loss [actor_loss]: ``likelihood`` (default) is the paper's
-  L = -log pi_theta(a|s) * A(s, a) with A = min_j Q_j(s, a) - min_j Q_j(s, tanh f(s))
+- Actor loss [actor_loss]: ``likelihood`` (default) is the paper's loss with a
+  baseline, L = -log pi_theta(a|s) * A(s, a), A = min_j Q_j(s, a) - min_j Q_j(s, tanh f(s))
   divided by its standard deviation over the mini-batch. The baseline leaves
   the expectation unchanged and the scaling makes one lr serve every reward
   scale; both are fixed per mini-batch, so delta_{k,t} still compares one
