@@ -22,6 +22,11 @@ class Trajectories(NamedTuple):
     truncated: jax.Array  # [N] bool: still running at the horizon
 
 
+def select_rows(mask: jax.Array, new, old):
+    """Per leaf, row i of ``new`` where ``mask[i]``, else of ``old``: mask [N], leaves [N, ...]."""
+    return jax.tree.map(lambda a, b: jnp.where(mask.reshape((-1,) + (1,) * (a.ndim - 1)), a, b), new, old)
+
+
 def rollout(key, env, policy, params, num_trajectories: int, horizon: int) -> Trajectories:
     """Samples ``num_trajectories`` episodes of pi_params, each of at most ``horizon`` steps.
 
@@ -48,11 +53,10 @@ def rollout(key, env, policy, params, num_trajectories: int, horizon: int) -> Tr
         action = jax.random.categorical(action_key, logits).astype(jnp.int32)
         next_obs, next_state, reward, terminated = jax.vmap(env.step)(
             jax.random.split(env_key, n), state, action)
-        frozen = lambda new, old: jnp.where(alive.reshape((-1,) + (1,) * (new.ndim - 1)), new, old)
         live = alive.astype(jnp.float32)
         out = Trajectories(out.obs.at[t].set(obs), out.actions.at[t].set(action),
                            out.rewards.at[t].set(reward * live), out.mask.at[t].set(live), None)
-        return t + 1, frozen(next_obs, obs), jax.tree.map(frozen, next_state, state), alive & ~terminated, out
+        return t + 1, select_rows(alive, next_obs, obs), select_rows(alive, next_state, state), alive & ~terminated, out
 
     _, _, _, alive, out = jax.lax.while_loop(
         running, body, (jnp.zeros([], jnp.int32), obs, state, jnp.ones(n, bool), buffers))

@@ -61,6 +61,7 @@ from vrmpo import estimators, networks, replay
 from vrmpo import mirror as mirror_lib
 from vrmpo.algos import loop
 from vrmpo.algos.pg import HParams
+from vrmpo.rollout import select_rows
 
 ACTOR_LOSSES = ("likelihood", "literal", "reparam")
 ACTOR_ACTIONS = ("policy", "replay")
@@ -224,8 +225,7 @@ def step_envs(env, horizon: int, obs, env_state, episode_return, episode_length,
     episode_length = episode_length + 1
     done = terminated | (episode_length >= horizon)
     reset_obs, reset_state = jax.vmap(env.reset)(jax.random.split(reset_key, e))
-    pick = lambda new, old: jnp.where(done.reshape((-1,) + (1,) * (new.ndim - 1)), new, old)
-    return EnvStep(transitions, pick(reset_obs, next_obs), jax.tree.map(pick, reset_state, env_state),
+    return EnvStep(transitions, select_rows(done, reset_obs, next_obs), select_rows(done, reset_state, env_state),
                    jnp.where(done, 0.0, episode_return), jnp.where(done, 0, episode_length),
                    jnp.sum(jnp.where(done, episode_return, 0.0)), jnp.sum(done))
 
@@ -335,8 +335,7 @@ def make_train(static: Static, env):
             t, obs, state, alive, ret, length = c
             next_obs, state_new, reward, terminated = jax.vmap(env.step)(
                 jax.random.split(jax.random.fold_in(key, t), n), state, networks.actor_apply(actor, obs) * high)
-            keep = lambda new, old: jnp.where(alive.reshape((-1,) + (1,) * (new.ndim - 1)), new, old)
-            return (t + 1, keep(next_obs, obs), jax.tree.map(keep, state_new, state), alive & ~terminated,
+            return (t + 1, select_rows(alive, next_obs, obs), select_rows(alive, state_new, state), alive & ~terminated,
                     ret + reward * alive, length + alive)
 
         zeros = jnp.zeros(n)
