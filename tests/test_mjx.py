@@ -1,5 +1,7 @@
 """The MuJoCo tasks from brax: the backend the config names, sizes, action bounds, termination."""
 
+import functools
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -12,9 +14,12 @@ SIZES = {"hopper": (11, 3), "walker2d": (17, 6), "halfcheetah": (17, 6), "reache
          "inverted_pendulum": (4, 1), "inverted_double_pendulum": (8, 1)}
 
 
+make = functools.cache(envs.make)  # building a brax MJX env takes 10-30 s on the CPU
+
+
 @pytest.mark.parametrize("name", envs.MUJOCO)
 def test_each_task_is_brax_on_the_named_backend_with_gyms_sizes_and_unit_action_bounds(name):
-    env = envs.make(name)
+    env = make(name)
     assert type(env._env).__module__.startswith("brax.envs.")
     assert env._env.backend == "mjx"
     assert (env.obs_size, env.action_size) == SIZES[name]
@@ -33,7 +38,7 @@ def test_backend_is_overridable():
 
 
 def test_inverted_pendulum_terminates_when_the_pole_falls():
-    env = envs.make("inverted_pendulum")
+    env = make("inverted_pendulum")
     obs, state = jax.jit(env.reset)(jax.random.key(0))
     step = jax.jit(env.step)
     terminated, t = False, 0
