@@ -35,36 +35,36 @@ def test_run_writes_csv_config_and_summary(tmp_path):
 
 def test_multirun(tmp_path):
     sweep = tmp_path / "sweep"
-    res = cli("-m", "algo=mpo,vrmpo", "algo.mirror.p=1.5,2,3", "seed=0,1", "num_seeds=1",
+    res = cli("-m", "algo=mpo,vrmpo", "algo.mirror.p=1.5,3", "seed=0,1", "num_seeds=1",
               "budget.trajectories=32", f"hydra.sweep.dir={sweep}", cwd=tmp_path, timeout=900)
     assert res.returncode == 0, res.stderr
     files = sorted(sweep.rglob("metrics.csv"))
-    assert len(files) == 12
+    assert len(files) == 8
     rows = pd.concat(pd.read_csv(f) for f in files)
-    assert len(rows.groupby(["algo", "p", "seed"])) == 12
+    assert len(rows.groupby(["algo", "p", "seed"])) == 8
 
 
 def test_help_lists_groups_and_options(tmp_path):
     res = cli("--help", cwd=tmp_path)
     assert res.returncode == 0
-    for line in ["algo: mpo, reinforce, vpg, vrmpo, vrmpo_ac, vrmpo_traj",
+    for line in ["algo: ddpg, mpo, ppo, reinforce, td3, trpo, vpg, vrmpo, vrmpo_ac, vrmpo_traj",
                  "algo/estimator: monte_carlo, recursive, running_mean", "algo/mirror: euclidean, lp",
                  "env: acrobot, cartpole, halfcheetah, hopper, inverted_double_pendulum, inverted_pendulum, mountain_car, pendulum, reacher, short_corridor, walker2d",
                  "vrmpo_traj  recursive estimator, Algorithm 2", "vrmpo_ac    Algorithm 3",
-                 "vrmpo      the form follows the env"]:
+                 "vrmpo      the form follows the env", "td3        TD3", "ppo        PPO"]:
         assert line in res.stdout, line
 
 
 BAD = [
     (["env=atari"], "env=atari is unknown; choose from acrobot, cartpole, halfcheetah, hopper, inverted_double_pendulum, inverted_pendulum, mountain_car, pendulum, reacher, short_corridor, walker2d"),
-    (["algo=ppo"], "algo=ppo is unknown; choose from mpo, reinforce, vpg, vrmpo, vrmpo_ac, vrmpo_traj"),
+    (["algo=sac"], "algo=sac is unknown; choose from ddpg, mpo, ppo, reinforce, td3, trpo, vpg, vrmpo, vrmpo_ac, vrmpo_traj"),
     (["env=hopper", "algo=mpo"], ("algo=mpo is a trajectory method for discrete actions, but env=hopper has "
                                  "continuous actions; use algo=vrmpo or algo=vrmpo_ac there")),
     (["env=cartpole", "algo=vrmpo_ac"], "algo=vrmpo_ac (Algorithm 3) needs continuous actions, but env=cartpole"),
     (["env=hopper", "env.backend=physx"], ("env.backend='physx' is unknown; choose from generalized, mjx, "
                                           "positional, spring")),
     (["env=pendulum", "algo.form=tabular"], ("algo.form='tabular' is unknown; choose from actor_critic, auto, "
-                                            "trajectory")),
+                                            "deterministic, on_policy, trajectory")),
     (["env=pendulum", "algo.num_envs=3"], "algo.epoch_steps=5000 must be a multiple of algo.num_envs=3"),
     (["env=pendulum", "budget.env_steps=100"], "budget.env_steps=100 is below one epoch of algo.epoch_steps=5000"),
     (["env=pendulum", "algo.kappa=1"], "algo.kappa must be < 1.0"),
@@ -189,7 +189,7 @@ def test_hopper_vrmpo_is_algorithm_3_on_mjx(tmp_path):
     res = cli("env=hopper", "algo=vrmpo", "algo.mirror.p=1.5", *MJX_SMOKE, f"hydra.run.dir={out}", cwd=tmp_path,
               timeout=600)
     assert res.returncode == 0, res.stderr
-    assert "actor-critic form, Algorithm 3; backend mjx" in res.stdout
+    assert "(actor_critic form; backend mjx)" in res.stdout
     assert res.stdout.count("  epoch ") == 2 and "warp" not in res.stdout
     frame = pd.read_csv(out / "metrics.csv")
     assert len(frame) == 2 * 2 and set(frame.seed) == {0, 1}

@@ -15,6 +15,7 @@ SIZES = {"hopper": (11, 3), "walker2d": (17, 6), "halfcheetah": (17, 6), "reache
 
 
 make = functools.cache(envs.make)  # building a brax MJX env takes 10-30 s on the CPU
+pytestmark = pytest.mark.xdist_group("mjx")  # one pytest-xdist worker, so the cache is built once
 
 
 @pytest.mark.parametrize("name", envs.MUJOCO)

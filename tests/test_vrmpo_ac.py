@@ -9,8 +9,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from vrmpo import envs, mirror, networks, replay, train
-from vrmpo.algos import vrmpo_ac
+from vrmpo import envs, episodes, mirror, networks, replay, train
+from vrmpo.algos import off_policy, vrmpo_ac
 from vrmpo.algos.pg import HParams
 
 QUIET = {"echo": lambda line: None}
@@ -126,8 +126,6 @@ def test_recursive_actor_estimate_equals_exact_recomputation(actor_loss, actor_a
 class _Counter:
     """obs = [t]; reward = 1 + the applied action; terminates at t = 3 when ``terminates``."""
 
-    obs_size, action_size, action_high = 1, 1, 2.0
-
     def __init__(self, terminates: bool):
         self.terminates = terminates
 
@@ -142,23 +140,23 @@ class _Counter:
 @pytest.mark.parametrize("terminates", [True, False])
 def test_env_steps_keep_terminated_apart_from_truncated_and_reset(terminates):
     env, horizon = _Counter(terminates), 3 if terminates else 2
-    obs, state = jax.vmap(env.reset)(jax.random.split(jax.random.key(0), 2))
-    ret, length = jnp.zeros(2), jnp.zeros(2, jnp.int32)
-    action = jnp.full((2, 1), 0.5)  # scaled by action_high: the env sees 1.0, so reward 2
+    state = episodes.reset(env, jax.random.key(0), 2)
+    action = jnp.full((2, 1), 1.0)  # reward 2
     flags, ended = [], []
     for i in range(6):
-        out = vrmpo_ac.step_envs(env, horizon, obs, state, ret, length, action, jax.random.key(i))
-        flags.append(np.asarray(out.transitions.terminated))
+        length = state.episode_length
+        out = episodes.step(env, horizon, state, action, jax.random.key(i))
+        flags.append(np.asarray(out.terminated, np.float32))
         ended.append((float(out.ended_return), int(out.ended)))
-        np.testing.assert_array_equal(out.transitions.next_obs[:, 0], length + 1)  # the true s'
-        np.testing.assert_array_equal(out.transitions.reward, [2.0, 2.0])
-        obs, state, ret, length = out.obs, out.env_state, out.episode_return, out.episode_length
+        np.testing.assert_array_equal(out.next_obs[:, 0], length + 1)  # the true s'
+        np.testing.assert_array_equal(out.reward, [2.0, 2.0])
+        state = out.envs
     period = horizon
     for i in range(6):
         end = (i + 1) % period == 0
         assert ended[i] == ((2 * 2.0 * period, 2) if end else (0.0, 0))
         assert flags[i].tolist() == [float(end and terminates)] * 2
-    assert int(state[0]) == 0 and float(obs[0, 0]) == 0.0  # reset after the last end
+    assert int(state.state[0]) == 0 and float(state.obs[0, 0]) == 0.0  # reset after the last end
 
 
 def test_train_grid_equals_lone_runs_and_metrics_are_finite():
@@ -168,7 +166,7 @@ def test_train_grid_equals_lone_runs_and_metrics_are_finite():
     keys = jax.vmap(jax.random.key)(jnp.arange(3))
     hp = HParams(jnp.asarray([0.004, 0.004, 0.01]), jnp.asarray([2.0, 1.5, 3.0]), jnp.full(3, 0.99))
     grid = jax.jit(train_grid)(keys, hp)
-    assert set(grid) == {"env_steps", *vrmpo_ac.METRICS}
+    assert set(grid) == {"env_steps", *off_policy.METRICS}
     assert all(v.shape == (3, 2) for v in grid.values())
     np.testing.assert_array_equal(grid["env_steps"], [[60, 120]] * 3)
     for name in ("eval_return_mean", "critic_loss", "q_mean"):
@@ -191,7 +189,7 @@ def test_csv_schema_and_budget(run_config, tmp_path):
     on_disk = pd.read_csv(tmp_path / "metrics.csv")
     assert list(on_disk.columns) == [
         "env", "backend", "algo", "form", "actor_loss", "mirror", "step_size", "p", "lr", "gamma", "seed",
-        "epoch", "iteration", "env_steps", "trajectories", *vrmpo_ac.METRICS]
+        "epoch", "iteration", "env_steps", "trajectories", *off_policy.METRICS]
     assert len(on_disk) == 2 * 2 * 2
     assert on_disk.form.unique().tolist() == ["actor_critic"] and on_disk.algo.unique().tolist() == ["vrmpo"]
     assert on_disk.backend.unique().tolist() == ["gymnax"]

@@ -12,11 +12,15 @@ from typing import Any
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from vrmpo import envs, estimators, mirror, policies
-from vrmpo.algos import vrmpo_ac
+from vrmpo.algos import on_policy, ppo, td3, trpo, vrmpo_ac
 from vrmpo.algos.pg import EPOCH_OUTPUTS, Static
 from vrmpo.rollout import GRADIENTS
 
-FORMS = ("trajectory", "actor_critic")  # algo.form; "auto" picks by the env's action space
+# algo.form: the loop and the keys an algorithm reads. "auto" (algo=vrmpo) picks trajectory or
+# actor_critic by the env's action space.
+FORMS = ("trajectory", "actor_critic", "deterministic", "on_policy")
+EPOCH_FORMS = {"actor_critic": vrmpo_ac.Static, "deterministic": td3.Static, "on_policy": on_policy.Static}
+UPDATES = {"ppo": ppo.Settings, "trpo": trpo.Settings}  # algo.update.name of the on_policy form
 
 
 class ConfigError(ValueError):
@@ -58,21 +62,30 @@ class AlgoConfig:
 
 
 @dataclass(frozen=True)
-class ActorCriticConfig:
-    """The actor-critic form of VRMPO (Algorithm 3); see ``vrmpo.algos.vrmpo_ac``."""
+class EpochAlgoConfig:
+    """An algorithm run in epochs of env steps: VRMPO's Algorithm 3 (form actor_critic), TD3/DDPG
+    (deterministic) or PPO/TRPO (on_policy); ``settings`` is that module's ``Settings``."""
 
     name: str
-    p: float
-    lr: float
+    form: str
+    p: float | None  # the l_p exponent; None where there is no mirror map
+    lr: float | None  # None for TRPO, whose step is set by its KL bound
     epoch_steps: int
-    settings: vrmpo_ac.Settings
-    form: str = "actor_critic"
+    settings: vrmpo_ac.Settings | td3.Settings | on_policy.Settings
+
+    @property
+    def mirror(self) -> str | None:
+        return getattr(self.settings, "mirror", None)
+
+    def unit(self) -> int:
+        """Env steps per iteration, which epoch_steps must be a multiple of."""
+        return self.settings.steps_per_iteration
 
 
 @dataclass(frozen=True)
 class RunConfig:
     env: EnvConfig
-    algo: AlgoConfig | ActorCriticConfig
+    algo: AlgoConfig | EpochAlgoConfig
     seed: int
     num_seeds: int
     trajectories: int  # budget per run, trajectory form
@@ -84,15 +97,16 @@ class RunConfig:
     def seeds(self) -> range:
         return range(self.seed, self.seed + self.num_seeds)
 
-    def static(self) -> Static | vrmpo_ac.Static:
+    def static(self):
+        """The algorithm's ``Static``: pg's, or the epoch form's (``EPOCH_FORMS``)."""
         a = self.algo
-        if isinstance(a, ActorCriticConfig):
+        if isinstance(a, EpochAlgoConfig):
             epochs = self.env_steps // a.epoch_steps
             if epochs < 1:
                 raise ConfigError(f"budget.env_steps={self.env_steps} is below one epoch of "
                                   f"algo.epoch_steps={a.epoch_steps}")
-            return vrmpo_ac.Static(**vars(a.settings), epochs=epochs,
-                                   iterations=a.epoch_steps // a.settings.num_envs, horizon=self.env.horizon)
+            return EPOCH_FORMS[a.form](**vars(a.settings), epochs=epochs, iterations=a.epoch_steps // a.unit(),
+                                       horizon=self.env.horizon)
         per_epoch = a.big_batch + a.inner_steps * a.batch
         epochs = self.trajectories // per_epoch
         if epochs < 1:
@@ -101,6 +115,11 @@ class RunConfig:
                 f"(algo.big_batch + algo.inner_steps * algo.batch)")
         return Static(a.estimator, a.gradient, a.mirror, epochs, a.big_batch, a.batch,
                       a.inner_steps, a.epoch_output, self.env.horizon, a.step_size)
+
+
+def _nan(value: float | None) -> float:
+    """The grid's value of an absent hyper-parameter (p without a mirror map, TRPO's lr): NaN."""
+    return float("nan") if value is None else value
 
 
 def _describe(value) -> str:
@@ -171,18 +190,33 @@ def _form(cfg: DictConfig, env: EnvConfig) -> str:
     if form == "actor_critic" and not env.continuous:
         raise ConfigError(f"algo={algo} (Algorithm 3) needs continuous actions, but env={env.name} has "
                           f"discrete ones; use algo=vrmpo or algo=vrmpo_traj there")
+    if form == "deterministic" and not env.continuous:
+        raise ConfigError(f"algo={algo} has a deterministic actor for continuous actions, but env={env.name} "
+                          f"has discrete ones; use algo=ppo or algo=trpo there")
+    if form == "on_policy" and env.name not in envs.ON_POLICY:
+        raise ConfigError(f"algo={algo} runs on {', '.join(sorted(envs.ON_POLICY))}, not env={env.name}")
     return form
 
 
-def _actor_critic(cfg: DictConfig, mirror_name: str, p: float) -> ActorCriticConfig:
-    num_envs = _number(cfg, "algo.num_envs", int, low=1)
-    epoch_steps = _number(cfg, "algo.epoch_steps", int, low=1)
-    if epoch_steps % num_envs:
-        raise ConfigError(f"algo.epoch_steps={epoch_steps} must be a multiple of algo.num_envs={num_envs}")
+def _epoch_algo(cfg: DictConfig, form: str, settings, p: float | None = None,
+                lr: float | None = None) -> EpochAlgoConfig:
+    algo = EpochAlgoConfig(OmegaConf.select(cfg, "algo.name"), form, p, lr,
+                           _number(cfg, "algo.epoch_steps", int, low=1), settings)
+    if algo.epoch_steps % algo.unit():
+        per = "algo.num_envs * algo.rollout_steps" if form == "on_policy" else "algo.num_envs"
+        raise ConfigError(f"algo.epoch_steps={algo.epoch_steps} must be a multiple of {per}={algo.unit()}")
+    return algo
+
+
+def _lr(cfg: DictConfig) -> float:
+    return _number(cfg, "algo.lr", float, low=0.0, low_open=True)
+
+
+def _actor_critic(cfg: DictConfig, mirror_name: str, p: float) -> EpochAlgoConfig:
     settings = vrmpo_ac.Settings(
         mirror=mirror_name,
         step_size=_choice(cfg, "algo.step_size", mirror.STEP_SIZES),
-        num_envs=num_envs,
+        num_envs=_number(cfg, "algo.num_envs", int, low=1),
         memory=_number(cfg, "algo.memory", int, low=1),
         minibatch=_number(cfg, "algo.minibatch", int, low=1),
         inner_steps=_number(cfg, "algo.inner_steps", int, low=1),
@@ -195,8 +229,89 @@ def _actor_critic(cfg: DictConfig, mirror_name: str, p: float) -> ActorCriticCon
         soft_update=_choice(cfg, "algo.soft_update", vrmpo_ac.SOFT_UPDATES),
         eval_episodes=_number(cfg, "algo.eval_episodes", int, low=1),
     )
-    return ActorCriticConfig(OmegaConf.select(cfg, "algo.name"), p,
-                             _number(cfg, "algo.lr", float, low=0.0, low_open=True), epoch_steps, settings)
+    return _epoch_algo(cfg, "actor_critic", settings, p, _lr(cfg))
+
+
+def _deterministic(cfg: DictConfig) -> EpochAlgoConfig:
+    settings = td3.Settings(
+        critics=_number(cfg, "algo.critics", int, low=1, high=2),
+        policy_noise=_number(cfg, "algo.policy_noise", float, low=0.0),
+        noise_clip=_number(cfg, "algo.noise_clip", float, low=0.0),
+        policy_delay=_number(cfg, "algo.policy_delay", int, low=1),
+        tau=_number(cfg, "algo.tau", float, low=0.0, high=1.0, low_open=True),
+        exploration_noise=_number(cfg, "algo.exploration_noise", float, low=0.0),
+        num_envs=_number(cfg, "algo.num_envs", int, low=1),
+        memory=_number(cfg, "algo.memory", int, low=1),
+        minibatch=_number(cfg, "algo.minibatch", int, low=1),
+        start_steps=_number(cfg, "algo.start_steps", int, low=0),
+        eval_episodes=_number(cfg, "algo.eval_episodes", int, low=1),
+    )
+    return _epoch_algo(cfg, "deterministic", settings, lr=_lr(cfg))
+
+
+def _update(cfg: DictConfig, batch: int):
+    """algo.update: PPO's or TRPO's policy-step settings."""
+    name = _choice(cfg, "algo.update.name", UPDATES)
+    if name == "ppo":
+        update = ppo.Settings(
+            clip=_number(cfg, "algo.update.clip", float, low=0.0, low_open=True),
+            epochs=_number(cfg, "algo.update.epochs", int, low=1),
+            minibatches=_number(cfg, "algo.update.minibatches", int, low=1),
+            entropy_coef=_number(cfg, "algo.update.entropy_coef", float, low=0.0),
+            max_grad_norm=_number(cfg, "algo.update.max_grad_norm", float, low=0.0, low_open=True),
+        )
+        if batch % update.minibatches:
+            raise ConfigError(f"algo.update.minibatches={update.minibatches} must divide the batch "
+                              f"algo.num_envs * algo.rollout_steps = {batch}")
+        return update
+    return trpo.Settings(
+        max_kl=_number(cfg, "algo.update.max_kl", float, low=0.0, low_open=True),
+        damping=_number(cfg, "algo.update.damping", float, low=0.0),
+        cg_iters=_number(cfg, "algo.update.cg_iters", int, low=1),
+        backtrack_iters=_number(cfg, "algo.update.backtrack_iters", int, low=1),
+        backtrack_coeff=_number(cfg, "algo.update.backtrack_coeff", float, low=0.0, high=1.0, low_open=True,
+                                high_open=True),
+    )
+
+
+def _hidden(cfg: DictConfig) -> tuple[int, ...]:
+    values = OmegaConf.select(cfg, "algo.hidden")
+    if not isinstance(values, ListConfig) or len(values) == 0:
+        raise ConfigError(f"algo.hidden must be a non-empty list of layer widths such as [400,300], "
+                          f"got {_describe(values)}")
+    return tuple(_number(cfg, f"algo.hidden[{i}]", int, low=1, value=v) for i, v in enumerate(values))
+
+
+def _on_policy(cfg: DictConfig) -> EpochAlgoConfig:
+    num_envs = _number(cfg, "algo.num_envs", int, low=1)
+    rollout_steps = _number(cfg, "algo.rollout_steps", int, low=1)
+    batch = num_envs * rollout_steps
+    value_minibatches = _number(cfg, "algo.value_minibatches", int, low=1)
+    if batch % value_minibatches:
+        raise ConfigError(f"algo.value_minibatches={value_minibatches} must divide the batch "
+                          f"algo.num_envs * algo.rollout_steps = {batch}")
+    update = _update(cfg, batch)
+    settings = on_policy.Settings(
+        update=update,
+        num_envs=num_envs,
+        rollout_steps=rollout_steps,
+        hidden=_hidden(cfg),
+        gae_lambda=_number(cfg, "algo.gae_lambda", float, low=0.0, high=1.0),
+        value_lr=_number(cfg, "algo.value_lr", float, low=0.0, low_open=True),
+        value_epochs=_number(cfg, "algo.value_epochs", int, low=1),
+        value_minibatches=value_minibatches,
+        normalize_observations=_flag(cfg, "algo.normalize_observations"),
+        init_log_std=_number(cfg, "algo.init_log_std", float),
+        eval_episodes=_number(cfg, "algo.eval_episodes", int, low=1),
+    )
+    return _epoch_algo(cfg, "on_policy", settings, lr=_lr(cfg) if isinstance(update, ppo.Settings) else None)
+
+
+def _flag(cfg: DictConfig, key: str) -> bool:
+    value = OmegaConf.select(cfg, key)
+    if not isinstance(value, bool):
+        raise ConfigError(f"{key} must be true or false, got {_describe(value)}")
+    return value
 
 
 def _trajectory(cfg: DictConfig, mirror_name: str, p: float) -> AlgoConfig:
@@ -215,15 +330,27 @@ def _trajectory(cfg: DictConfig, mirror_name: str, p: float) -> AlgoConfig:
     )
 
 
+def _algo(cfg: DictConfig, form: str) -> AlgoConfig | EpochAlgoConfig:
+    if form == "deterministic":
+        return _deterministic(cfg)
+    if form == "on_policy":
+        return _on_policy(cfg)
+    mirror_name = _choice(cfg, "algo.mirror.name", mirror.MIRRORS)
+    p = _number(cfg, "algo.mirror.p", float, low=1.0, low_open=True) if mirror_name == "lp" else 2.0
+    if mirror_name != "lp" and OmegaConf.select(cfg, "sweep.p") is not None:
+        raise ConfigError(f"sweep.p needs algo/mirror=lp, but algo/mirror={mirror_name}")
+    return _actor_critic(cfg, mirror_name, p) if form == "actor_critic" else _trajectory(cfg, mirror_name, p)
+
+
 def from_hydra(cfg: DictConfig) -> RunConfig:
     """Validates the composed Hydra config and returns it as a ``RunConfig``."""
     env = _env(cfg)
-    form = _form(cfg, env)
-    mirror_name = _choice(cfg, "algo.mirror.name", mirror.MIRRORS)
-    p = _number(cfg, "algo.mirror.p", float, low=1.0, low_open=True) if mirror_name == "lp" else 2.0
-    algo = _actor_critic(cfg, mirror_name, p) if form == "actor_critic" else _trajectory(cfg, mirror_name, p)
-    if mirror_name != "lp" and OmegaConf.select(cfg, "sweep.p") is not None:
-        raise ConfigError(f"sweep.p needs algo/mirror=lp, but algo/mirror={mirror_name}")
+    algo = _algo(cfg, _form(cfg, env))
+    name = algo.name
+    if algo.p is None and OmegaConf.select(cfg, "sweep.p") is not None:
+        raise ConfigError(f"sweep.p needs a mirror map, and algo={name} has none")
+    if algo.lr is None and OmegaConf.select(cfg, "sweep.lr") is not None:
+        raise ConfigError(f"sweep.lr: algo={name} has no learning rate (its step is set by algo.update.max_kl)")
     run = RunConfig(
         env=env,
         algo=algo,
@@ -231,8 +358,8 @@ def from_hydra(cfg: DictConfig) -> RunConfig:
         num_seeds=_number(cfg, "num_seeds", int, low=1),
         trajectories=_number(cfg, "budget.trajectories", int, low=1),
         env_steps=_number(cfg, "budget.env_steps", int, low=1),
-        sweep_p=_grid(cfg, "sweep.p", p, low=1.0, low_open=True),
-        sweep_lr=_grid(cfg, "sweep.lr", algo.lr, low=0.0, low_open=True),
+        sweep_p=_grid(cfg, "sweep.p", _nan(algo.p), low=1.0, low_open=True),
+        sweep_lr=_grid(cfg, "sweep.lr", _nan(algo.lr), low=0.0, low_open=True),
     )
     run.static()  # checks the budget covers one epoch
     return run

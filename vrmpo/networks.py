@@ -44,9 +44,9 @@ def actor_apply(params, obs: jax.Array) -> jax.Array:
     return jnp.tanh(mlp_apply(params, obs))
 
 
-def critic_init(key: jax.Array, obs_size: int, action_size: int):
-    """The pair of independent critics of double Q, their params stacked on a leading axis of size 2."""
-    return jax.vmap(lambda k: mlp_init(k, [obs_size + action_size, *HIDDEN, 1]))(jax.random.split(key, 2))
+def critic_init(key: jax.Array, obs_size: int, action_size: int, num: int = 2):
+    """``num`` independent critics (2: the pair of double Q), their params stacked on a leading axis."""
+    return jax.vmap(lambda k: mlp_init(k, [obs_size + action_size, *HIDDEN, 1]))(jax.random.split(key, num))
 
 
 def critic_apply(params, obs: jax.Array, action: jax.Array) -> jax.Array:

@@ -209,11 +209,12 @@ def write_tables(table: pd.DataFrame, stem: str | os.PathLike) -> list[Path]:
 
 def plot_curves(curve_frame: pd.DataFrame, path: str | os.PathLike, panel: str = "env",
                 hue: Sequence[str] | None = None, x: str = "trajectories",
-                ylabel: str = "return_mean") -> Path:
+                ylabel: str = "return_mean", band: str = "se") -> Path:
     """Plots a ``curves`` frame: one subplot per value of ``panel``, one line per combination of
     the ``hue`` columns (default: the config columns that vary, other than ``panel`` and those
-    that the others determine), the mean with a shaded mean +- SE band. Saves a PNG at ``path``
-    atomically and returns the path."""
+    that the others determine), the mean with a shaded mean +- SE band (``band="std"``: +- the
+    standard deviation over seeds, as the paper's Figure 3). Saves a PNG at ``path`` atomically
+    and returns the path."""
     hue = _hue(curve_frame, panel) if hue is None else list(hue)
     if curve_frame.duplicated([panel, *hue, x]).any():
         raise ValueError(f"hue {hue} does not tell the configs of a panel apart; add the columns that vary")
@@ -227,8 +228,9 @@ def plot_curves(curve_frame: pd.DataFrame, path: str | os.PathLike, panel: str =
         for key, line in (frame.groupby(hue, dropna=False) if hue else [((), frame)]):
             line = line.sort_values(x)
             label = ", ".join(f"{c}={_fmt(v)}" for c, v in zip(hue, key))
+            half = line["se"] * (np.sqrt(line["n"]) if band == "std" else 1.0)
             ax.plot(line[x], line["mean"], label=label or None)
-            ax.fill_between(line[x], line["mean"] - line["se"], line["mean"] + line["se"], alpha=0.2)
+            ax.fill_between(line[x], line["mean"] - half, line["mean"] + half, alpha=0.2)
         ax.set(title=f"{panel}={_fmt(value)}", xlabel=x, ylabel=ylabel)
         if hue:
             ax.legend(fontsize=8)

@@ -1,5 +1,6 @@
 """``build(run)`` and ``run(run, out_dir)``: the seeds x p x lr grid in one compiled, vmapped program,
-for either form of the method (trajectory, Algorithms 1/2; actor-critic, Algorithm 3)."""
+for every form (``vrmpo.config.FORMS``): the trajectory methods (Algorithms 1/2, REINFORCE, VPG), Algorithm 3,
+and the baselines TD3/DDPG and PPO/TRPO."""
 
 from __future__ import annotations
 
@@ -14,9 +15,16 @@ import numpy as np
 import pandas as pd
 
 from vrmpo import envs, policies
-from vrmpo.algos import loop, pg, vrmpo_ac
+from vrmpo.algos import loop, off_policy, on_policy, pg, td3, vrmpo_ac
 from vrmpo.config import ConfigError, RunConfig
 from vrmpo.results import METRICS_FILE, tidy, tidy_epochs, write_csv
+
+# The epoch-based forms: make_train(static, env) and the per-epoch metric names, in CSV order.
+EPOCH_FORMS = {
+    "actor_critic": (vrmpo_ac.make_train, off_policy.METRICS),
+    "deterministic": (td3.make_train, off_policy.METRICS),
+    "on_policy": (on_policy.make_train, on_policy.METRICS),
+}
 
 
 @dataclass(frozen=True)
@@ -46,14 +54,14 @@ def make_grid(run: RunConfig) -> Grid:
 
 
 def build(run: RunConfig):
-    """Returns (train, train_grid, static): see ``vrmpo.algos.pg.make_train`` / ``vrmpo_ac.make_train``."""
+    """Returns (train, train_grid, static): see ``vrmpo.algos.pg.make_train`` and ``off_policy.make_train``."""
     try:
         env = envs.make(run.env.name, **run.env.options)
     except ValueError as e:
         raise ConfigError(str(e)) from None
     static = run.static()
-    if run.algo.form == "actor_critic":
-        return (*vrmpo_ac.make_train(static, env), static)
+    if run.algo.form in EPOCH_FORMS:
+        return (*EPOCH_FORMS[run.algo.form][0](static, env), static)
     try:
         policy = policies.make(run.env.policy, env, **run.env.policy_options)
     except (TypeError, ValueError) as e:
@@ -69,13 +77,13 @@ def run(run: RunConfig, out_dir: str | Path, echo=print) -> pd.DataFrame:
     """
     _, train_grid, static = build(run)
     grid = make_grid(run)
-    actor_critic = run.algo.form == "actor_critic"
+    by_epoch = run.algo.form in EPOCH_FORMS
     start = time.perf_counter()
     runs = (f"{len(grid)} runs ({run.num_seeds} seeds x {len(run.sweep_p)} p x {len(run.sweep_lr)} lr)")
-    if actor_critic:
-        echo(f"compiling {run.env.name}/{run.algo.name} (actor-critic form, Algorithm 3; backend "
-             f"{envs.backend(run.env)}): {runs}, {static.epochs} epochs of {static.steps_per_epoch} env steps "
-             f"({static.num_envs} envs x {static.iterations} iterations) each")
+    if by_epoch:
+        echo(f"compiling {run.env.name}/{run.algo.name} ({run.algo.form} form; backend {envs.backend(run.env)}): "
+             f"{runs}, {static.epochs} epochs of {static.steps_per_epoch} env steps "
+             f"({static.iterations} iterations of {static.steps_per_epoch // static.iterations}) each")
     else:
         echo(f"compiling {run.env.name}/{run.algo.name}: {runs}, "
              f"{static.epochs * static.steps_per_epoch} iterations each")
@@ -84,7 +92,7 @@ def run(run: RunConfig, out_dir: str | Path, echo=print) -> pd.DataFrame:
         steps = np.asarray(report.env_steps, np.int64)
         latest = np.nanmean(np.asarray(report.return_mean))
         elapsed = time.perf_counter() - start - compile_s
-        if actor_critic:
+        if by_epoch:
             echo(f"  epoch {int(report.epoch)}/{static.epochs}, env steps {steps.mean():,.0f} per run "
                  f"({steps.sum() / max(elapsed, 1e-9):,.0f}/s in all), eval return {latest:.2f} "
                  f"(mean over runs), {elapsed:.1f}s")
@@ -110,10 +118,16 @@ def to_frame(run: RunConfig, static, grid: Grid, metrics) -> pd.DataFrame:
     metrics = {k: np.asarray(v) for k, v in metrics.items()}
     columns = {"p": grid.p, "lr": grid.lr, "seed": grid.seeds}
     head = {"env": run.env.name, "backend": envs.backend(run.env), "algo": a.name, "form": a.form}
-    if a.form == "actor_critic":
-        constants = {**head, "actor_loss": static.actor_loss, "mirror": static.mirror, "step_size": static.step_size}
+    if a.form in EPOCH_FORMS:
+        constants = head
+        if a.form == "actor_critic":
+            constants = {**head, "actor_loss": static.actor_loss, "mirror": static.mirror,
+                         "step_size": static.step_size}
+        else:
+            del columns["p"]
+        names = EPOCH_FORMS[a.form][1]
         frame = tidy_epochs(metrics, columns, constants, static.iterations)
-        frame = frame[[*frame.columns.drop(list(vrmpo_ac.METRICS)), *vrmpo_ac.METRICS]]
+        frame = frame[[*frame.columns.drop(list(names)), *names]]
     else:
         constants = {**head, "estimator": a.estimator, "gradient": a.gradient, "mirror": a.mirror,
                      "step_size": a.step_size}
@@ -125,12 +139,12 @@ def to_frame(run: RunConfig, static, grid: Grid, metrics) -> pd.DataFrame:
 def summary(run: RunConfig, frame: pd.DataFrame, compile_s: float, run_s: float, path) -> str:
     """One line: the final-window value over the runs, the budget, the timings and the CSV."""
     last = frame[frame.iteration > 0.9 * frame.iteration.max()]
-    if run.algo.form == "actor_critic":
+    if run.algo.form in EPOCH_FORMS:
         value, budget = "eval_return_mean", f"{int(frame.env_steps.max()):,} env steps"
     else:
         value = "value_exact" if "value_exact" in frame else "return_mean"
         budget = f"{int(frame.trajectories.max())} trajectories"
-    finals = last.groupby(["seed", "p", "lr"])[value].mean()
+    finals = last.groupby([c for c in ("seed", "p", "lr") if c in last], dropna=False)[value].mean()
     ok = finals[np.isfinite(finals)]
     failed = f" ({len(finals) - len(ok)} runs non-finite, left out)" if len(ok) < len(finals) else ""
     return (f"{run.env.name}/{run.algo.name}: {value} over the last 10% = {ok.mean():.3f} "

@@ -9,10 +9,25 @@ index, the same for every grid member) is never vmapped, and
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """The counts of an epoch-based algorithm, whose ``Static`` is ``(Settings, Schedule)`` and whose
+    ``Settings`` has ``steps_per_iteration``."""
+
+    epochs: int
+    iterations: int  # per epoch
+    horizon: int  # episode length; longer episodes are truncated
+
+    @property
+    def steps_per_epoch(self) -> int:
+        return self.iterations * self.steps_per_iteration
 
 
 class Progress(NamedTuple):

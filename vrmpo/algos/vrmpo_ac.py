@@ -59,9 +59,8 @@ import optax
 
 from vrmpo import estimators, networks, replay
 from vrmpo import mirror as mirror_lib
-from vrmpo.algos import loop
+from vrmpo.algos import loop, off_policy
 from vrmpo.algos.pg import HParams
-from vrmpo.rollout import select_rows
 
 ACTOR_LOSSES = ("likelihood", "literal", "reparam")
 ACTOR_ACTIONS = ("policy", "replay")
@@ -87,22 +86,14 @@ class Settings:
     soft_update: str
     eval_episodes: int
 
+    @property
+    def steps_per_iteration(self) -> int:
+        return self.num_envs
+
 
 @dataclass(frozen=True)
-class Static(Settings):
+class Static(Settings, loop.Schedule):
     """Everything fixed at compile time; counts are per run."""
-
-    epochs: int
-    iterations: int  # per epoch; each is one step of every env
-    horizon: int  # episode length; longer episodes are truncated
-
-    @property
-    def start_iterations(self) -> int:
-        return -(-self.start_steps // self.num_envs)
-
-    @property
-    def steps_per_epoch(self) -> int:
-        return self.iterations * self.num_envs
 
 
 class Nets(NamedTuple):
@@ -112,18 +103,9 @@ class Nets(NamedTuple):
     critic_target: list  # bar omega
 
 
-class Carry(NamedTuple):
+class Learner(NamedTuple):
     nets: Nets
     critic_opt: optax.OptState
-    memory: replay.Replay
-    obs: jax.Array  # [E, obs_size]
-    env_state: object  # [E, ...]
-    episode_return: jax.Array  # [E]
-    episode_length: jax.Array  # [E] int32
-
-
-METRICS = ("train_return_mean", "train_episodes", "eval_return_mean", "eval_length_mean", "critic_loss",
-           "q_mean")  # per epoch, in CSV order
 
 
 def _actor_optimizer(static: Static, hp: HParams) -> optax.GradientTransformationExtraArgs:
@@ -199,63 +181,17 @@ def actor_steps(opt: optax.GradientTransformationExtraArgs, theta, grad_fn_at: C
     return theta, jax.tree.map(stack, first, rest), stack(q, qs)
 
 
-class EnvStep(NamedTuple):
-    transitions: replay.Transitions  # [E]
-    obs: jax.Array  # [E, obs_size], reset where an episode ended
-    env_state: object
-    episode_return: jax.Array  # [E], 0 where an episode ended
-    episode_length: jax.Array  # [E] int32
-    ended_return: jax.Array  # [] sum of the returns of the episodes that ended
-    ended: jax.Array  # [] how many ended
-
-
-def step_envs(env, horizon: int, obs, env_state, episode_return, episode_length, action, key) -> EnvStep:
-    """One step of E envs with ``action`` [E, action_size] in [-1, 1], then auto-reset.
-
-    An episode ends when the env terminates or reaches ``horizon`` steps; only
-    termination is stored as ``terminated``, and ``next_obs`` is the true s'
-    before the reset.
-    """
-    e = obs.shape[0]
-    env_key, reset_key = jax.random.split(key)
-    next_obs, env_state, reward, terminated = jax.vmap(env.step)(
-        jax.random.split(env_key, e), env_state, action * env.action_high)
-    transitions = replay.Transitions(obs, action, reward, next_obs, terminated.astype(jnp.float32))
-    episode_return = episode_return + reward
-    episode_length = episode_length + 1
-    done = terminated | (episode_length >= horizon)
-    reset_obs, reset_state = jax.vmap(env.reset)(jax.random.split(reset_key, e))
-    return EnvStep(transitions, select_rows(done, reset_obs, next_obs), select_rows(done, reset_state, env_state),
-                   jnp.where(done, 0.0, episode_return), jnp.where(done, 0, episode_length),
-                   jnp.sum(jnp.where(done, episode_return, 0.0)), jnp.sum(done))
-
-
 def make_train(static: Static, env):
-    """Returns ``(train, train_grid)`` for Algorithm 3 on a continuous-action ``env``.
-
-    ``train(key, hparams) -> metrics``, each [K] (one entry per epoch):
-    ``env_steps`` (cumulative), ``train_return_mean`` and ``train_episodes`` of
-    the training episodes that ended in the epoch (NaN mean if none did),
-    ``eval_return_mean`` and ``eval_length_mean`` of ``eval_episodes``
-    deterministic episodes at the end of the epoch, ``critic_loss`` and
-    ``q_mean`` (min_j Q on the actor's mini-batches) averaged over the epoch.
-    ``train_grid(keys [G], hparams [G], progress=None)`` gives each [G, K],
-    equals ``vmap(train)`` and reports progress after every epoch.
-    """
-    obs_size, action_size, high = env.obs_size, env.action_size, env.action_high
+    """Returns ``(train, train_grid)`` for Algorithm 3 on a continuous-action ``env``; see ``off_policy.make_train``."""
+    obs_size, action_size = env.obs_size, env.action_size
     sigma = static.exploration_std
     critic_opt = optax.adam(static.critic_lr)
 
-    def start(key: jax.Array, hp: HParams):
-        actor_key, critic_key, env_key, key = jax.random.split(key, 4)
+    def init(key: jax.Array) -> Learner:
+        actor_key, critic_key = jax.random.split(key)
         actor = networks.actor_init(actor_key, obs_size, action_size)
         critic = networks.critic_init(critic_key, obs_size, action_size)
-        obs, env_state = jax.vmap(env.reset)(jax.random.split(env_key, static.num_envs))
-        zeros = jnp.zeros(static.num_envs)
-        carry = Carry(Nets(actor, critic, actor, critic), critic_opt.init(critic),
-                      replay.init(static.memory, obs_size, action_size), obs, env_state,
-                      zeros, zeros.astype(jnp.int32))
-        return carry, jax.random.split(key, static.epochs)
+        return Learner(Nets(actor, critic, actor, critic), critic_opt.init(critic))
 
     def update_actor(nets: Nets, memory, hp: HParams, key):
         def grad_fn_at(theta, key):
@@ -290,86 +226,21 @@ def make_train(static: Static, env):
                                                    jax.random.split(key, static.inner_steps))
         return critic, opt_state, jnp.mean(losses)
 
-    def learn(nets: Nets, opt_state, memory, hp: HParams, key):
+    def learn(learner: Learner, memory, hp: HParams, key):
+        nets = learner.nets
         actor_key, critic_key = jax.random.split(key)
         actor, q = update_actor(nets, memory, hp, actor_key)
-        critic, opt_state, critic_loss = update_critic(nets, opt_state, memory, hp, critic_key)
+        critic, opt_state, critic_loss = update_critic(nets, learner.critic_opt, memory, hp, critic_key)
         soft = lambda bar, new: jax.tree.map(lambda b, x: static.kappa * b + (1.0 - static.kappa) * x, bar, new)
         actor_target, critic_target = soft(nets.actor_target, actor), soft(nets.critic_target, critic)
         if static.soft_update == "online":
             actor, critic = actor_target, critic_target
-        return Nets(actor, critic, actor_target, critic_target), opt_state, critic_loss, q
+        return Learner(Nets(actor, critic, actor_target, critic_target), opt_state), critic_loss, q
 
-    def iteration(carry: Carry, hp: HParams, key, i):
-        """One domain step of every env, then (after the warm-up) one update. ``i``: iteration index."""
-        act_key, env_key, learn_key = jax.random.split(key, 3)
-        explored = explore(carry.nets.actor, carry.obs, act_key, sigma)
-        uniform = jax.random.uniform(act_key, explored.shape, minval=-1.0, maxval=1.0)
-        action = jnp.where(i < static.start_iterations, uniform, explored)
-        out = step_envs(env, static.horizon, carry.obs, carry.env_state, carry.episode_return,
-                        carry.episode_length, action, env_key)
-        memory = replay.add(carry.memory, out.transitions)
-
-        def update(args):
-            nets, opt_state = args
-            return learn(nets, opt_state, memory, hp, learn_key)
-
-        def wait(args):
-            nets, opt_state = args
-            return nets, opt_state, jnp.float32(jnp.nan), jnp.float32(jnp.nan)
-
-        nets, opt_state, critic_loss, q = jax.lax.cond(
-            i >= static.start_iterations, update, wait, (carry.nets, carry.critic_opt))
-        carry = Carry(nets, opt_state, memory, out.obs, out.env_state, out.episode_return, out.episode_length)
-        return carry, (out.ended_return, out.ended, critic_loss, q)
-
-    def evaluate(actor, key):
-        """``eval_episodes`` fresh episodes with the deterministic action tanh f(s): mean return, length."""
-        n = static.eval_episodes
-        obs, state = jax.vmap(env.reset)(jax.random.split(key, n))
-
-        def running(c):
-            return (c[0] < static.horizon) & jnp.any(c[3])
-
-        def body(c):
-            t, obs, state, alive, ret, length = c
-            next_obs, state_new, reward, terminated = jax.vmap(env.step)(
-                jax.random.split(jax.random.fold_in(key, t), n), state, networks.actor_apply(actor, obs) * high)
-            return (t + 1, select_rows(alive, next_obs, obs), select_rows(alive, state_new, state), alive & ~terminated,
-                    ret + reward * alive, length + alive)
-
-        zeros = jnp.zeros(n)
-        c = jax.lax.while_loop(running, body, (jnp.zeros([], jnp.int32), obs, state, jnp.ones(n, bool),
-                                               zeros, zeros))
-        return jnp.mean(c[4]), jnp.mean(c[5])
-
-    def epoch(carry: Carry, hp: HParams, key: jax.Array, k):
-        """``iterations`` iterations, then the evaluation; ``k`` is the epoch index."""
-        steps_key, eval_key = jax.random.split(key)
-        index = k * static.iterations + jnp.arange(static.iterations)
-        carry, (return_sum, ended, critic_loss, q) = jax.lax.scan(
-            lambda c, xs: iteration(c, hp, xs[1], xs[0]), carry,
-            (index, jax.random.split(steps_key, static.iterations)))
-        eval_return, eval_length = evaluate(carry.nets.actor, eval_key)
-        episodes = jnp.sum(ended)
-        metrics = {
-            "env_steps": (k + 1) * static.steps_per_epoch,
-            "train_return_mean": jnp.where(episodes > 0, jnp.sum(return_sum) / jnp.maximum(episodes, 1), jnp.nan),
-            "train_episodes": episodes,
-            "eval_return_mean": eval_return,
-            "eval_length_mean": eval_length,
-            "critic_loss": jnp.nanmean(critic_loss),
-            "q_mean": jnp.nanmean(q),
-        }
-        return carry, metrics
-
-    def summarise(metrics):
-        return jnp.int32(static.steps_per_epoch), metrics["eval_return_mean"]
-
-    def train(key: jax.Array, hp: HParams) -> dict[str, jax.Array]:
-        return loop.train_one(start, epoch, static.epochs, key, hp)
-
-    def train_grid(keys: jax.Array, hp: HParams, progress: Callable | None = None):
-        return loop.train_grid(start, epoch, summarise, static.epochs, keys, hp, progress, every=1)
-
-    return train, train_grid
+    agent = off_policy.Agent(
+        init=init,
+        explore=lambda learner, obs, key: explore(learner.nets.actor, obs, key, sigma),
+        act=lambda learner, obs: networks.actor_apply(learner.nets.actor, obs),
+        learn=learn,
+    )
+    return off_policy.make_train(static, env, agent)

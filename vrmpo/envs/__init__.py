@@ -1,7 +1,8 @@
 """Environment registry: YAML names a key of ``ENVS``; ``make`` builds it.
 
 Discrete-action envs have ``num_actions``; those in ``CONTINUOUS`` have
-``obs_size``, ``action_size`` and ``action_high`` (actions in [-high, high]).
+``action_size`` and ``action_high`` (actions in [-high, high]). Classic control
+and MuJoCo envs have a flat observation of ``obs_size``.
 brax is imported only when a MuJoCo task is made, since importing it is slow.
 """
 
@@ -30,6 +31,7 @@ BACKENDS = ("mjx", "generalized", "positional", "spring")  # brax's; see vrmpo.e
 MUJOCO = ("hopper", "walker2d", "halfcheetah", "reacher", "inverted_pendulum", "inverted_double_pendulum")
 
 CONTINUOUS = frozenset({"pendulum", *MUJOCO})
+ON_POLICY = frozenset({"cartpole", "acrobot", "mountain_car", *CONTINUOUS})  # PPO and TRPO's envs
 
 ENVS: dict[str, Callable[..., object]] = {
     "short_corridor": ShortCorridor,

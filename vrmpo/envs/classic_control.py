@@ -26,9 +26,9 @@ class GymnaxEnv:
         self._env, self._params = gymnax.make(gymnax_id)
         space = self._env.action_space(self._params)
         self.obs_shape = tuple(self._env.observation_space(self._params).shape)
+        self.obs_size = int(self.obs_shape[0])
         self.continuous = isinstance(space, gymnax.environments.spaces.Box)
         if self.continuous:
-            self.obs_size = int(self.obs_shape[0])
             self.action_size = int(space.shape[0]) if space.shape else 1
             self.action_high = float(space.high)
         else:

@@ -14,6 +14,8 @@ footer: |
     vrmpo-train env=cartpole algo=vrmpo          # tuned/cartpole_vrmpo.yaml applies
     vrmpo-train env=hopper algo=vrmpo algo.mirror.p=1.5   # Algorithm 3 on MJX Hopper
     vrmpo-train env=pendulum budget.env_steps=20000 algo.epoch_steps=1000 algo.num_envs=4
+    vrmpo-train env=cartpole algo=ppo            # tuned/cartpole_ppo.yaml: solves CartPole in ~20k steps
+    vrmpo-train env=hopper algo=td3 num_seeds=4  # a Table 2 baseline on MJX Hopper
     vrmpo-train +experiment=figure2              # Figure 2: 3 envs x 5 lr jobs, 5 seeds x 13 p each
     vrmpo-train -m hydra/launcher=joblib hydra.launcher.n_jobs=2 seed=0,1   # parallel jobs
   Read many runs back: vrmpo-report RUNS_DIR (tables and figures; vrmpo-report --help).
@@ -37,9 +39,14 @@ template: |
     vrmpo_traj  recursive estimator, Algorithm 2 (eq. 25-26): trajectories, discrete actions
     vrmpo_ac    Algorithm 3 (D.2): off-policy actor-critic, replay memory, two critics, recursive
                 l_p mirror steps for the actor; continuous actions (pendulum, MuJoCo on MJX)
+  Baselines of Table 2 (D.5), in the same loop and CSV schema, 400-300 nets by default:
+    td3        TD3 (sfujim/TD3): clipped double Q, target smoothing, delayed actor; continuous actions
+    ddpg       DDPG as sfujim/TD3's OurDDPG: one critic, no smoothing, no delay; continuous actions
+    ppo        PPO (baselines ppo2): clipped objective, GAE; discrete classic control and continuous
+    trpo       TRPO (Spinning Up): conjugate gradients, KL bound, line search; no lr; as ppo's envs
 
-  Trajectory methods spend budget.trajectories; Algorithm 3 spends budget.env_steps in epochs of
-  algo.epoch_steps, each followed by a deterministic evaluation. MuJoCo envs run on brax's MJX
+  Trajectory methods spend budget.trajectories; Algorithm 3 and the baselines spend budget.env_steps
+  in epochs of algo.epoch_steps, each followed by a deterministic evaluation. MuJoCo envs run on brax's MJX
   backend (env.backend=mjx in conf/env/*.yaml; overridable, recorded in the CSV).
 
   == Config (override any key: foo.bar=value) ==

@@ -1,0 +1,22 @@
+#!/usr/bin/env bash
+# The Table 2 baselines on the 2-core CPU (issue 5): the known answers with more seeds than the tests,
+# and the Table 2 / Figure 3 tooling end to end on Pendulum, a cheap continuous task. -> results/baselines_cpu/
+# (The MuJoCo Table 2 itself needs the GPU: scripts/table2.py --envs <MJX envs>.)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+out=results/baselines_cpu
+mkdir -p "$out"
+start=$SECONDS
+# CartPole-v1 with tuned/cartpole_{ppo,trpo}.yaml, 8 seeds (the tests use 2)
+vrmpo-train env=cartpole algo=ppo num_seeds=8 budget.env_steps=20000 hydra.run.dir=$out/cartpole/ppo
+vrmpo-train env=cartpole algo=trpo num_seeds=8 budget.env_steps=60000 hydra.run.dir=$out/cartpole/trpo
+vrmpo-report $out/cartpole --metric eval_return_mean --x env_steps --best-over none --out $out/cartpole/report
+# Table 2 layout on Pendulum: 10k env steps, 2 seeds, 1000-step epochs. TD3/DDPG use tuned/pendulum_*.yaml
+# (1000 random steps, lr 1e-3, batch 100); VRMPO 1000 random steps and 4 envs (as scripts/algorithm3_cpu.sh);
+# PPO/TRPO one update per 1000-step epoch.
+python scripts/table2.py --envs pendulum --env-steps 10000 --seeds 2 --out $out/pendulum \
+  --override algo.epoch_steps=1000 \
+  --override vrmpo:algo.start_steps=1000 --override vrmpo:algo.num_envs=4 \
+  --override ppo:algo.rollout_steps=1000 --override ppo:algo.update.minibatches=10 \
+  --override ppo:algo.value_minibatches=10 --override trpo:algo.rollout_steps=1000
+echo "total $((SECONDS - start)) s"

@@ -1,0 +1,112 @@
+"""The off-policy epoch loop shared by Algorithm 3 (``vrmpo_ac``), TD3 and DDPG (``td3``).
+
+Iteration i is one step of ``num_envs`` envs with the agent's exploring
+action (uniform in [-1, 1]^A during the first ``start_steps`` env steps), the
+transitions go into the replay memory D, and after the warm-up one
+``agent.learn`` update follows. An epoch is ``iterations`` iterations, then
+``eval_episodes`` deterministic episodes of ``agent.act``.
+
+``static`` needs ``epochs``, ``iterations``, ``num_envs``, ``horizon``,
+``memory``, ``start_steps`` and ``eval_episodes``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from vrmpo import episodes, replay
+from vrmpo.algos import loop
+
+METRICS = ("train_return_mean", "train_episodes", "eval_return_mean", "eval_length_mean", "critic_loss",
+           "q_mean")  # per epoch, in CSV order
+
+
+class Agent(NamedTuple):
+    """An off-policy learner; actions are in [-1, 1]^A and scaled to the env's bounds by the loop."""
+
+    init: Callable[[jax.Array], Any]  # key -> learner state (params, optimiser states, counters)
+    explore: Callable[[Any, jax.Array, jax.Array], jax.Array]  # (learner, obs [E, obs], key) -> [E, A]
+    act: Callable[[Any, jax.Array], jax.Array]  # (learner, obs [n, obs]) -> deterministic [n, A]
+    learn: Callable[..., tuple]  # (learner, memory, hp, key) -> (learner, critic_loss [], q_mean [])
+
+
+class Carry(NamedTuple):
+    learner: Any
+    memory: replay.Replay
+    envs: episodes.Envs
+
+
+def start_iterations(static) -> int:
+    """Iterations of uniform random actions: ceil(start_steps / num_envs)."""
+    return -(-static.start_steps // static.num_envs)
+
+
+def make_train(static, env, agent: Agent):
+    """Returns ``(train, train_grid)``; ``train(key, hparams) -> metrics``, each [K] (one per epoch).
+
+    Metrics: ``env_steps`` (cumulative), ``train_return_mean`` and
+    ``train_episodes`` of the training episodes that ended in the epoch (NaN
+    mean if none did), ``eval_return_mean`` and ``eval_length_mean`` of the
+    evaluation, ``critic_loss`` and ``q_mean`` averaged over the epoch's
+    updates. ``train_grid(keys [G], hparams [G], progress=None)`` gives each
+    [G, K], equals ``vmap(train)`` and reports progress after every epoch.
+    """
+    high = env.action_high
+    warmup = start_iterations(static)
+    steps_per_epoch = static.steps_per_epoch
+
+    def start(key: jax.Array, hp):
+        agent_key, env_key, key = jax.random.split(key, 3)
+        envs = episodes.reset(env, env_key, static.num_envs)
+        memory = replay.init(static.memory, env.obs_size, env.action_size)
+        return Carry(agent.init(agent_key), memory, envs), jax.random.split(key, static.epochs)
+
+    def iteration(carry: Carry, hp, key, i):
+        """One step of every env, then (after the warm-up) one update. ``i``: the iteration index."""
+        act_key, env_key, learn_key = jax.random.split(key, 3)
+        explored = agent.explore(carry.learner, carry.envs.obs, act_key)
+        uniform = jax.random.uniform(act_key, explored.shape, minval=-1.0, maxval=1.0)
+        action = jnp.where(i < warmup, uniform, explored)
+        out = episodes.step(env, static.horizon, carry.envs, action * high, env_key)
+        memory = replay.add(carry.memory, replay.Transitions(carry.envs.obs, action, out.reward, out.next_obs,
+                                                            out.terminated.astype(jnp.float32)))
+        learner, critic_loss, q = jax.lax.cond(
+            i >= warmup, lambda lr: agent.learn(lr, memory, hp, learn_key),
+            lambda lr: (lr, jnp.float32(jnp.nan), jnp.float32(jnp.nan)), carry.learner)
+        return Carry(learner, memory, out.envs), (out.ended_return, out.ended, critic_loss, q)
+
+    def epoch(carry: Carry, hp, key: jax.Array, k):
+        """``iterations`` iterations, then the evaluation; ``k`` is the epoch index."""
+        steps_key, eval_key = jax.random.split(key)
+        index = k * static.iterations + jnp.arange(static.iterations)
+        carry, (return_sum, ended, critic_loss, q) = jax.lax.scan(
+            lambda c, xs: iteration(c, hp, xs[1], xs[0]), carry,
+            (index, jax.random.split(steps_key, static.iterations)))
+        eval_return, eval_length = episodes.evaluate(
+            env, lambda obs: agent.act(carry.learner, obs) * high, eval_key, static.eval_episodes, static.horizon)
+        count = jnp.sum(ended)
+        metrics = {
+            "env_steps": (k + 1) * steps_per_epoch,
+            "train_return_mean": jnp.where(count > 0, jnp.sum(return_sum) / jnp.maximum(count, 1), jnp.nan),
+            "train_episodes": count,
+            "eval_return_mean": eval_return,
+            "eval_length_mean": eval_length,
+            "critic_loss": jnp.nanmean(critic_loss),
+            "q_mean": jnp.nanmean(q),
+        }
+        return carry, metrics
+
+    def summarise(metrics):
+        return jnp.int32(steps_per_epoch), metrics["eval_return_mean"]
+
+    def train(key: jax.Array, hp) -> dict[str, jax.Array]:
+        return loop.train_one(start, epoch, static.epochs, key, hp)
+
+    def train_grid(keys: jax.Array, hp, progress: Callable | None = None):
+        return loop.train_grid(start, epoch, summarise, static.epochs, keys, hp, progress, every=1)
+
+    return train, train_grid

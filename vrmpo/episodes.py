@@ -1,0 +1,77 @@
+"""Stepping E envs with episode bookkeeping and auto-reset, and deterministic evaluation episodes.
+
+Shared by every epoch-based loop (Algorithm 3, TD3/DDPG, PPO/TRPO). An episode
+ends when the env terminates or reaches ``horizon`` steps; only termination
+counts as terminal, so time-limit truncation can bootstrap.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from vrmpo.rollout import select_rows
+
+
+class Envs(NamedTuple):
+    obs: jax.Array  # [E, *obs_shape]
+    state: object  # [E, ...]
+    episode_return: jax.Array  # [E]
+    episode_length: jax.Array  # [E] int32
+
+
+class Step(NamedTuple):
+    envs: Envs  # after the step, reset where an episode ended
+    next_obs: jax.Array  # [E, *obs_shape]: the true s', before any reset
+    reward: jax.Array  # [E]
+    terminated: jax.Array  # [E] bool
+    done: jax.Array  # [E] bool: terminated or truncated at the horizon
+    ended_return: jax.Array  # [] sum of the returns of the episodes that ended
+    ended: jax.Array  # [] how many ended
+
+
+def reset(env, key: jax.Array, num_envs: int) -> Envs:
+    obs, state = jax.vmap(env.reset)(jax.random.split(key, num_envs))
+    zeros = jnp.zeros(num_envs)
+    return Envs(obs, state, zeros, zeros.astype(jnp.int32))
+
+
+def step(env, horizon: int, envs: Envs, action: jax.Array, key: jax.Array) -> Step:
+    """One step of every env with ``action`` [E, ...] (in the env's own units), then auto-reset."""
+    e = envs.obs.shape[0]
+    env_key, reset_key = jax.random.split(key)
+    next_obs, state, reward, terminated = jax.vmap(env.step)(jax.random.split(env_key, e), envs.state, action)
+    episode_return = envs.episode_return + reward
+    episode_length = envs.episode_length + 1
+    done = terminated | (episode_length >= horizon)
+    fresh = reset(env, reset_key, e)
+    after = Envs(select_rows(done, fresh.obs, next_obs), select_rows(done, fresh.state, state),
+                 jnp.where(done, 0.0, episode_return), jnp.where(done, 0, episode_length))
+    return Step(after, next_obs, reward, terminated, done, jnp.sum(jnp.where(done, episode_return, 0.0)),
+                jnp.sum(done))
+
+
+def evaluate(env, act: Callable[[jax.Array], jax.Array], key: jax.Array, episodes: int, horizon: int):
+    """Mean return and length of ``episodes`` fresh episodes of ``act(obs [n, ...]) -> action [n, ...]``.
+
+    The loop stops once every episode has ended (or at ``horizon``).
+    """
+    obs, state = jax.vmap(env.reset)(jax.random.split(key, episodes))
+
+    def running(c):
+        return (c[0] < horizon) & jnp.any(c[3])
+
+    def body(c):
+        t, obs, state, alive, ret, length = c
+        next_obs, state_new, reward, terminated = jax.vmap(env.step)(
+            jax.random.split(jax.random.fold_in(key, t), episodes), state, act(obs))
+        return (t + 1, select_rows(alive, next_obs, obs), select_rows(alive, state_new, state), alive & ~terminated,
+                ret + reward * alive, length + alive)
+
+    zeros = jnp.zeros(episodes)
+    c = jax.lax.while_loop(running, body, (jnp.zeros([], jnp.int32), obs, state, jnp.ones(episodes, bool),
+                                           zeros, zeros))
+    return jnp.mean(c[4]), jnp.mean(c[5])
