@@ -10,7 +10,9 @@ start=$SECONDS
 # CartPole-v1 with tuned/cartpole_{ppo,trpo}.yaml, 8 seeds (the tests use 2)
 vrmpo-train env=cartpole algo=ppo num_seeds=8 budget.env_steps=20000 hydra.run.dir=$out/cartpole/ppo
 vrmpo-train env=cartpole algo=trpo num_seeds=8 budget.env_steps=60000 hydra.run.dir=$out/cartpole/trpo
-vrmpo-report $out/cartpole --metric eval_return_mean --x env_steps --best-over none --out $out/cartpole/report
+for a in ppo trpo; do  # one report each: their budgets differ, and a report's x grid stops at the shortest run
+  vrmpo-report $out/cartpole/$a --metric eval_return_mean --x env_steps --best-over none --out $out/cartpole/$a/report
+done
 # Table 2 layout on Pendulum: 10k env steps, 2 seeds, 1000-step epochs. TD3/DDPG use tuned/pendulum_*.yaml
 # (1000 random steps, lr 1e-3, batch 100); VRMPO 1000 random steps and 4 envs (as scripts/algorithm3_cpu.sh);
 # PPO/TRPO one update per 1000-step epoch.

@@ -183,18 +183,19 @@ MJX_SMOKE = ["budget.env_steps=40", "algo.epoch_steps=20", "algo.num_envs=2", "a
              "algo.minibatch=8", "algo.memory=100", "algo.eval_episodes=2", "algo.inner_steps=1", "num_seeds=2"]
 
 
-def test_hopper_vrmpo_is_algorithm_3_on_mjx(tmp_path):
-    """`vrmpo-train env=hopper algo=vrmpo` (tiny budget): the actor-critic form, MJX, the CSV says so."""
+def test_mjx_vrmpo_is_algorithm_3(tmp_path):
+    """`vrmpo-train env=inverted_pendulum algo=vrmpo` (tiny budget): the actor-critic form, MJX, the CSV says so.
+    (InvertedPendulum compiles in a fraction of Hopper's time on the CPU; tests/test_mjx.py covers Hopper's env.)"""
     out = tmp_path / "run"
-    res = cli("env=hopper", "algo=vrmpo", "algo.mirror.p=1.5", *MJX_SMOKE, f"hydra.run.dir={out}", cwd=tmp_path,
-              timeout=600)
+    res = cli("env=inverted_pendulum", "algo=vrmpo", "algo.mirror.p=1.5", *MJX_SMOKE, f"hydra.run.dir={out}",
+              cwd=tmp_path, timeout=600)
     assert res.returncode == 0, res.stderr
     assert "(actor_critic form; backend mjx)" in res.stdout
     assert res.stdout.count("  epoch ") == 2 and "warp" not in res.stdout
     frame = pd.read_csv(out / "metrics.csv")
     assert len(frame) == 2 * 2 and set(frame.seed) == {0, 1}
     assert frame[["env", "backend", "algo", "form"]].drop_duplicates().values.tolist() == [
-        ["hopper", "mjx", "vrmpo", "actor_critic"]]
+        ["inverted_pendulum", "mjx", "vrmpo", "actor_critic"]]
     assert set(frame.p.round(3)) == {1.5} and set(frame.lr.round(6)) == {0.004}
     assert frame.env_steps.tolist() == [20, 40, 20, 40]
     for column in ("eval_return_mean", "eval_length_mean", "critic_loss", "q_mean"):

@@ -13,13 +13,13 @@ from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from vrmpo import envs, estimators, mirror, policies
 from vrmpo.algos import on_policy, ppo, td3, trpo, vrmpo_ac
+from vrmpo.algos.forms import EPOCH_FORMS
 from vrmpo.algos.pg import EPOCH_OUTPUTS, Static
 from vrmpo.rollout import GRADIENTS
 
 # algo.form: the loop and the keys an algorithm reads. "auto" (algo=vrmpo) picks trajectory or
 # actor_critic by the env's action space.
 FORMS = ("trajectory", "actor_critic", "deterministic", "on_policy")
-EPOCH_FORMS = {"actor_critic": vrmpo_ac.Static, "deterministic": td3.Static, "on_policy": on_policy.Static}
 UPDATES = {"ppo": ppo.Settings, "trpo": trpo.Settings}  # algo.update.name of the on_policy form
 
 
@@ -73,14 +73,6 @@ class EpochAlgoConfig:
     epoch_steps: int
     settings: vrmpo_ac.Settings | td3.Settings | on_policy.Settings
 
-    @property
-    def mirror(self) -> str | None:
-        return getattr(self.settings, "mirror", None)
-
-    def unit(self) -> int:
-        """Env steps per iteration, which epoch_steps must be a multiple of."""
-        return self.settings.steps_per_iteration
-
 
 @dataclass(frozen=True)
 class RunConfig:
@@ -105,8 +97,8 @@ class RunConfig:
             if epochs < 1:
                 raise ConfigError(f"budget.env_steps={self.env_steps} is below one epoch of "
                                   f"algo.epoch_steps={a.epoch_steps}")
-            return EPOCH_FORMS[a.form](**vars(a.settings), epochs=epochs, iterations=a.epoch_steps // a.unit(),
-                                       horizon=self.env.horizon)
+            return EPOCH_FORMS[a.form].static(**vars(a.settings), epochs=epochs, horizon=self.env.horizon,
+                                              iterations=a.epoch_steps // a.settings.steps_per_iteration)
         per_epoch = a.big_batch + a.inner_steps * a.batch
         epochs = self.trajectories // per_epoch
         if epochs < 1:
@@ -202,9 +194,10 @@ def _epoch_algo(cfg: DictConfig, form: str, settings, p: float | None = None,
                 lr: float | None = None) -> EpochAlgoConfig:
     algo = EpochAlgoConfig(OmegaConf.select(cfg, "algo.name"), form, p, lr,
                            _number(cfg, "algo.epoch_steps", int, low=1), settings)
-    if algo.epoch_steps % algo.unit():
+    unit = settings.steps_per_iteration
+    if algo.epoch_steps % unit:
         per = "algo.num_envs * algo.rollout_steps" if form == "on_policy" else "algo.num_envs"
-        raise ConfigError(f"algo.epoch_steps={algo.epoch_steps} must be a multiple of {per}={algo.unit()}")
+        raise ConfigError(f"algo.epoch_steps={algo.epoch_steps} must be a multiple of {per}={unit}")
     return algo
 
 

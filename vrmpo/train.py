@@ -15,16 +15,10 @@ import numpy as np
 import pandas as pd
 
 from vrmpo import envs, policies
-from vrmpo.algos import loop, off_policy, on_policy, pg, td3, vrmpo_ac
+from vrmpo.algos import loop, pg
+from vrmpo.algos.forms import EPOCH_FORMS
 from vrmpo.config import ConfigError, RunConfig
 from vrmpo.results import METRICS_FILE, tidy, tidy_epochs, write_csv
-
-# The epoch-based forms: make_train(static, env) and the per-epoch metric names, in CSV order.
-EPOCH_FORMS = {
-    "actor_critic": (vrmpo_ac.make_train, off_policy.METRICS),
-    "deterministic": (td3.make_train, off_policy.METRICS),
-    "on_policy": (on_policy.make_train, on_policy.METRICS),
-}
 
 
 @dataclass(frozen=True)
@@ -61,7 +55,7 @@ def build(run: RunConfig):
         raise ConfigError(str(e)) from None
     static = run.static()
     if run.algo.form in EPOCH_FORMS:
-        return (*EPOCH_FORMS[run.algo.form][0](static, env), static)
+        return (*EPOCH_FORMS[run.algo.form].make_train(static, env), static)
     try:
         policy = policies.make(run.env.policy, env, **run.env.policy_options)
     except (TypeError, ValueError) as e:
@@ -83,7 +77,7 @@ def run(run: RunConfig, out_dir: str | Path, echo=print) -> pd.DataFrame:
     if by_epoch:
         echo(f"compiling {run.env.name}/{run.algo.name} ({run.algo.form} form; backend {envs.backend(run.env)}): "
              f"{runs}, {static.epochs} epochs of {static.steps_per_epoch} env steps "
-             f"({static.iterations} iterations of {static.steps_per_epoch // static.iterations}) each")
+             f"({static.iterations} iterations of {static.steps_per_iteration}) each")
     else:
         echo(f"compiling {run.env.name}/{run.algo.name}: {runs}, "
              f"{static.epochs * static.steps_per_epoch} iterations each")
@@ -125,7 +119,7 @@ def to_frame(run: RunConfig, static, grid: Grid, metrics) -> pd.DataFrame:
                          "step_size": static.step_size}
         else:
             del columns["p"]
-        names = EPOCH_FORMS[a.form][1]
+        names = EPOCH_FORMS[a.form].metrics
         frame = tidy_epochs(metrics, columns, constants, static.iterations)
         frame = frame[[*frame.columns.drop(list(names)), *names]]
     else:

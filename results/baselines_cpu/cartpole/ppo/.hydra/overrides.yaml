@@ -1,0 +1,4 @@
+- env=cartpole
+- algo=ppo
+- num_seeds=8
+- budget.env_steps=20000

@@ -1,0 +1,4 @@
+- env=cartpole
+- algo=trpo
+- num_seeds=8
+- budget.env_steps=60000
