@@ -6,13 +6,14 @@ transitions go into the replay memory D, and after the warm-up one
 ``agent.learn`` update follows. An epoch is ``iterations`` iterations, then
 ``eval_episodes`` deterministic episodes of ``agent.act``.
 
-``static`` needs ``epochs``, ``iterations``, ``num_envs``, ``horizon``,
-``memory``, ``start_steps`` and ``eval_episodes``.
+An algorithm's ``Settings`` extends ``off_policy.Settings``, and its ``Static``
+is ``(Settings, loop.Schedule)``.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import jax
@@ -23,6 +24,21 @@ from vrmpo.algos import loop
 
 METRICS = ("train_return_mean", "train_episodes", "eval_return_mean", "eval_length_mean", "critic_loss",
            "q_mean")  # per epoch, in CSV order
+
+
+@dataclass(frozen=True)
+class Settings:
+    """The algo.* keys of every off-policy algorithm."""
+
+    num_envs: int  # envs stepped per iteration
+    memory: int  # |D|
+    minibatch: int  # N
+    start_steps: int  # env steps of uniform random actions before learning
+    eval_episodes: int
+
+    @property
+    def steps_per_iteration(self) -> int:
+        return self.num_envs
 
 
 class Agent(NamedTuple):

@@ -32,8 +32,8 @@ from vrmpo.algos.pg import HParams
 
 
 @dataclass(frozen=True)
-class Settings:
-    """The algo.* keys of ``algo=td3`` and ``algo=ddpg``."""
+class Settings(off_policy.Settings):
+    """The algo.* keys of ``algo=td3`` and ``algo=ddpg``, besides the loop's."""
 
     critics: int  # 2: clipped double Q (TD3); 1: DDPG
     policy_noise: float  # sigma_target of target policy smoothing, in [-1, 1] units (0: none)
@@ -41,15 +41,6 @@ class Settings:
     policy_delay: int  # d
     tau: float
     exploration_noise: float
-    num_envs: int
-    memory: int
-    minibatch: int
-    start_steps: int
-    eval_episodes: int
-
-    @property
-    def steps_per_iteration(self) -> int:
-        return self.num_envs
 
 
 @dataclass(frozen=True)

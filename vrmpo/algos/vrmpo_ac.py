@@ -68,27 +68,18 @@ SOFT_UPDATES = ("target", "online")
 
 
 @dataclass(frozen=True)
-class Settings:
-    """Algorithm 3's choices, as the algo.* config keys name them."""
+class Settings(off_policy.Settings):
+    """Algorithm 3's choices, as the algo.* config keys name them, besides the loop's."""
 
     mirror: str
     step_size: str  # fixed | normalised (vrmpo.mirror.mirror_descent)
-    num_envs: int  # envs stepped per iteration
-    memory: int  # |D|
-    minibatch: int  # N
     inner_steps: int  # m - 1
-    start_steps: int  # env steps of uniform random actions before learning
     critic_lr: float
     kappa: float
     exploration_std: float
     actor_loss: str
     actor_actions: str
     soft_update: str
-    eval_episodes: int
-
-    @property
-    def steps_per_iteration(self) -> int:
-        return self.num_envs
 
 
 @dataclass(frozen=True)
