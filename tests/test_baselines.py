@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from vrmpo import envs, networks, replay, train
-from vrmpo.algos import on_policy, td3, trpo
+from vrmpo.algos import off_policy, on_policy, td3, trpo
 from vrmpo.algos.pg import HParams
 from vrmpo.config import ConfigError
 
@@ -104,7 +104,7 @@ def test_trpo_step_keeps_the_kl_bound_and_does_not_lower_the_surrogate():
 
 def _td3_static(**changes) -> td3.Static:
     base = td3.Static(critics=2, policy_noise=0.2, noise_clip=0.5, policy_delay=2, tau=0.005, exploration_noise=0.1,
-                      num_envs=1, memory=64, minibatch=16, start_steps=0, eval_episodes=1, epochs=1, iterations=1,
+                      num_envs=1, memory=64, minibatch=16, start_steps=0, updates=1, eval_episodes=1, epochs=1, iterations=1,
                       horizon=200)
     return dataclasses.replace(base, **changes)
 
@@ -134,6 +134,21 @@ def test_td3_delays_the_actor_and_soft_updates_the_targets(delay):
         np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-7)
 
 
+@pytest.mark.parametrize("updates", [1, 3])
+def test_off_policy_loop_calls_learn_updates_times_per_iteration_after_the_warm_up(updates):
+    """A counting agent: learn returns its count as the critic loss, so the epoch's mean loss is known."""
+    env = envs.make("pendulum")
+    count = lambda learner, memory, hp, key: (learner + 1, learner.astype(jnp.float32), jnp.float32(0))
+    agent = off_policy.Agent(lambda key: jnp.int32(0), lambda learner, obs, key: jnp.zeros((obs.shape[0], 1)),
+                             lambda learner, obs: jnp.zeros((obs.shape[0], 1)), count)
+    static = _td3_static(num_envs=2, start_steps=4, updates=updates, epochs=2, iterations=5)
+    train, _ = off_policy.make_train(static, env, agent)
+    metrics = jax.jit(train)(jax.random.key(0), HParams(jnp.float32(1e-3), jnp.float32(jnp.nan), jnp.float32(0.99)))
+    # 2 warm-up iterations, then 3 + 5 iterations of `updates` calls each: counts 0 .. 3u-1, then 3u .. 8u-1
+    np.testing.assert_allclose(metrics["critic_loss"], [(3 * updates - 1) / 2, (11 * updates - 1) / 2])
+    np.testing.assert_array_equal(metrics["env_steps"], [10, 20])
+
+
 BAD_CONFIGS = [
     (["env=cartpole", "algo=td3"], "has a deterministic actor for continuous actions, but env=cartpole"),
     (["env=short_corridor", "algo=ppo"], "algo=ppo runs on"),
@@ -150,6 +165,7 @@ BAD_CONFIGS = [
     (["env=cartpole", "algo=trpo", "algo.update.backtrack_coeff=1"], "algo.update.backtrack_coeff must be < 1.0"),
     (["env=pendulum", "algo=td3", "algo.critics=3"], "algo.critics must be <= 2"),
     (["env=pendulum", "algo=ddpg", "algo.tau=0"], "algo.tau must be > 0.0"),
+    (["env=pendulum", "algo=td3", "algo.updates=0"], "algo.updates must be >= 1"),
 ]
 
 
@@ -226,7 +242,7 @@ def test_table2_script_runs_every_algorithm_end_to_end(tmp_path):
         tiny += ["--override", item]
     res = subprocess.run([sys.executable, str(script), *tiny], capture_output=True, text=True, timeout=900, check=False)
     assert res.returncode == 0, res.stderr[-2000:]
-    frames = {a: pd.read_csv(out / "runs" / f"pendulum_{a}" / "metrics.csv") for a in
+    frames = {a: pd.read_csv(out / "runs" / f"pendulum_{a}_seeds0-1" / "metrics.csv") for a in
               ["vrmpo", "td3", "ddpg", "ppo", "trpo"]}
     for algo, frame in frames.items():
         assert sorted(frame.epoch.unique()) == [1, 2] and sorted(frame.seed.unique()) == [0, 1], algo
@@ -240,5 +256,33 @@ def test_table2_script_runs_every_algorithm_end_to_end(tmp_path):
     assert "\\toprule" in (out / "table2.tex").read_text()
     assert (out / "figure3.png").stat().st_size > 10_000
     assert "budget: 400 env steps per run" in (out / "README.md").read_text()
+    assert "| pendulum | 400 x 2 | 400 x 2 | 400 x 2 | 400 x 2 | 400 x 2 |" in table  # each cell's budget
     again = subprocess.run([sys.executable, str(script), *tiny], capture_output=True, text=True, timeout=300, check=False)
-    assert again.returncode == 0 and again.stdout.count("exists, kept") == 5  # resumes without re-running
+    assert again.returncode == 0 and again.stdout.count(", kept") == 5  # resumes without re-running
+    # more seeds: only the new one runs; other settings are refused rather than mixed in
+    more = [*tiny, "--seeds", "3", "--algos", "ppo"]
+    grown = subprocess.run([sys.executable, str(script), *more], capture_output=True, text=True, timeout=300, check=False)
+    assert grown.returncode == 0, grown.stderr[-2000:]
+    added = pd.read_csv(out / "runs" / "pendulum_ppo_seeds2-2" / "metrics.csv")
+    assert sorted(added.seed.unique()) == [2]
+    assert "| pendulum | 400 x 3 |" in (out / "table2.md").read_text()
+    other = subprocess.run([sys.executable, str(script), *more, "--env-steps", "600"], capture_output=True, text=True,
+                           timeout=300, check=False)
+    assert other.returncode != 0 and "was made with" in other.stderr and "Traceback" not in other.stderr
+
+
+def test_table2_ranking_orders_algos_and_places_vrmpo_with_ties():
+    import sys
+    from pathlib import Path
+
+    import pandas as pd
+
+    sys.path.insert(0, str(Path(__file__).parents[1] / "scripts"))
+    import table2
+
+    peak = pd.DataFrame({"vrmpo": [1000.0, -5.0], "td3": [1000.0, -3.0], "ppo": [700.0, np.nan]},
+                        index=["inverted_pendulum", "reacher"])
+    lines = table2.ranking(peak, table2.ALGOS).splitlines()
+    # the paper: InvPendulum 1000 for VRMPO, TD3 and PPO; Reacher VRMPO -0.49 > TD3 -1.47
+    assert lines[2] == "| inverted_pendulum | vrmpo = td3 > ppo | vrmpo = td3 = ppo | 1 of 3 | 1 of 3 |"
+    assert lines[3] == "| reacher | td3 > vrmpo | vrmpo > td3 | 2 of 2 | 1 of 2 |"

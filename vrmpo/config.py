@@ -205,22 +205,30 @@ def _lr(cfg: DictConfig) -> float:
     return _number(cfg, "algo.lr", float, low=0.0, low_open=True)
 
 
+def _off_policy(cfg: DictConfig) -> dict[str, int]:
+    """The keys of ``off_policy.Settings``, shared by Algorithm 3 and TD3/DDPG."""
+    return {
+        "num_envs": _number(cfg, "algo.num_envs", int, low=1),
+        "memory": _number(cfg, "algo.memory", int, low=1),
+        "minibatch": _number(cfg, "algo.minibatch", int, low=1),
+        "start_steps": _number(cfg, "algo.start_steps", int, low=0),
+        "updates": _number(cfg, "algo.updates", int, low=1),
+        "eval_episodes": _number(cfg, "algo.eval_episodes", int, low=1),
+    }
+
+
 def _actor_critic(cfg: DictConfig, mirror_name: str, p: float) -> EpochAlgoConfig:
     settings = vrmpo_ac.Settings(
         mirror=mirror_name,
         step_size=_choice(cfg, "algo.step_size", mirror.STEP_SIZES),
-        num_envs=_number(cfg, "algo.num_envs", int, low=1),
-        memory=_number(cfg, "algo.memory", int, low=1),
-        minibatch=_number(cfg, "algo.minibatch", int, low=1),
         inner_steps=_number(cfg, "algo.inner_steps", int, low=1),
-        start_steps=_number(cfg, "algo.start_steps", int, low=0),
         critic_lr=_number(cfg, "algo.critic_lr", float, low=0.0, low_open=True),
         kappa=_number(cfg, "algo.kappa", float, low=0.0, high=1.0, low_open=True, high_open=True),
         exploration_std=_number(cfg, "algo.exploration_std", float, low=0.0, low_open=True),
         actor_loss=_choice(cfg, "algo.actor_loss", vrmpo_ac.ACTOR_LOSSES),
         actor_actions=_choice(cfg, "algo.actor_actions", vrmpo_ac.ACTOR_ACTIONS),
         soft_update=_choice(cfg, "algo.soft_update", vrmpo_ac.SOFT_UPDATES),
-        eval_episodes=_number(cfg, "algo.eval_episodes", int, low=1),
+        **_off_policy(cfg),
     )
     return _epoch_algo(cfg, "actor_critic", settings, p, _lr(cfg))
 
@@ -233,11 +241,7 @@ def _deterministic(cfg: DictConfig) -> EpochAlgoConfig:
         policy_delay=_number(cfg, "algo.policy_delay", int, low=1),
         tau=_number(cfg, "algo.tau", float, low=0.0, high=1.0, low_open=True),
         exploration_noise=_number(cfg, "algo.exploration_noise", float, low=0.0),
-        num_envs=_number(cfg, "algo.num_envs", int, low=1),
-        memory=_number(cfg, "algo.memory", int, low=1),
-        minibatch=_number(cfg, "algo.minibatch", int, low=1),
-        start_steps=_number(cfg, "algo.start_steps", int, low=0),
-        eval_episodes=_number(cfg, "algo.eval_episodes", int, low=1),
+        **_off_policy(cfg),
     )
     return _epoch_algo(cfg, "deterministic", settings, lr=_lr(cfg))
 

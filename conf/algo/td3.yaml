@@ -14,5 +14,6 @@ num_envs: 1              # envs stepped per iteration (sfujim: one); one update 
 memory: 1000000          # replay capacity (sfujim ReplayBuffer max_size)
 minibatch: 256           # (sfujim batch_size)
 start_steps: 25000       # env steps of uniform random actions first (sfujim start_timesteps)
+updates: 1               # learn calls per iteration (sfujim: one per env step); raise it with num_envs
 epoch_steps: 5000        # env steps between evaluations (sfujim eval_freq; D.5: 5000 iterations per epoch)
 eval_episodes: 10        # deterministic episodes per evaluation (sfujim eval_policy)

@@ -14,6 +14,7 @@ memory: 1000000         # |D| (D.5)
 num_envs: 1             # envs stepped per iteration, vmapped (1 in the paper)
 epoch_steps: 5000       # env steps per epoch (D.5: 5000 iterations per epoch); evaluation after each
 start_steps: 10000      # env steps of uniform random actions before learning (sfujim/TD3 uses 25000)
+updates: 1              # learn calls (each m-1 critic and m actor steps) per iteration (1 in the paper)
 critic_lr: 0.001        # Adam step of both critics (eq. 75 minimises by gradient steps)
 kappa: 0.995            # soft update (Algorithm 3's last lines); 1 - kappa is TD3's tau = 0.005
 exploration_std: 0.2    # sigma of pi(a|s) = N(tanh f(s), sigma^2), actions in [-1, 1] before scaling

@@ -71,3 +71,29 @@ def train_grid(start: Callable, epoch: Callable, summarise: Callable, epochs: in
     steps = jnp.zeros(len(keys), jnp.int32)
     _, metrics = jax.lax.scan(body, (carry, steps), (jnp.arange(epochs), jnp.swapaxes(epoch_keys, 0, 1)))
     return jax.tree.map(lambda x: jnp.swapaxes(x, 0, 1), metrics)
+
+
+def ended_mean(return_sum: jax.Array, ended: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """(mean return, count) of the training episodes that ended in an epoch (NaN mean if none did), from
+    per-iteration sums of their returns and counts, each [iterations]."""
+    count = jnp.sum(ended)
+    return jnp.where(count > 0, jnp.sum(return_sum) / jnp.maximum(count, 1), jnp.nan), count
+
+
+def epoch_trainers(start: Callable, epoch: Callable, schedule: Schedule):
+    """``(train, train_grid)`` of an evaluated epoch loop (metrics with ``eval_return_mean``).
+
+    ``train(key, hp) -> metrics [K]``; ``train_grid(keys [G], hp [G], progress=None) -> metrics [G, K]``
+    equals ``vmap(train)`` and reports progress after every epoch.
+    """
+
+    def summarise(metrics):
+        return jnp.int32(schedule.steps_per_epoch), metrics["eval_return_mean"]
+
+    def train(key: jax.Array, hp):
+        return train_one(start, epoch, schedule.epochs, key, hp)
+
+    def grid(keys: jax.Array, hp, progress: Callable | None = None):
+        return train_grid(start, epoch, summarise, schedule.epochs, keys, hp, progress, every=1)
+
+    return train, grid

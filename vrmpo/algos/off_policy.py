@@ -2,8 +2,10 @@
 
 Iteration i is one step of ``num_envs`` envs with the agent's exploring
 action (uniform in [-1, 1]^A during the first ``start_steps`` env steps), the
-transitions go into the replay memory D, and after the warm-up one
-``agent.learn`` update follows. An epoch is ``iterations`` iterations, then
+transitions go into the replay memory D, and after the warm-up ``updates``
+``agent.learn`` calls follow (one in the paper and sfujim/TD3; more keep the
+updates per env step when many envs step at once, as brax's
+``grad_updates_per_step``). An epoch is ``iterations`` iterations, then
 ``eval_episodes`` deterministic episodes of ``agent.act``.
 
 An algorithm's ``Settings`` extends ``off_policy.Settings``, and its ``Static``
@@ -34,6 +36,7 @@ class Settings:
     memory: int  # |D|
     minibatch: int  # N
     start_steps: int  # env steps of uniform random actions before learning
+    updates: int  # agent.learn calls per iteration after the warm-up
     eval_episodes: int
 
     @property
@@ -73,7 +76,6 @@ def make_train(static, env, agent: Agent):
     """
     high = env.action_high
     warmup = start_iterations(static)
-    steps_per_epoch = static.steps_per_epoch
 
     def start(key: jax.Array, hp):
         agent_key, env_key, key = jax.random.split(key, 3)
@@ -81,8 +83,19 @@ def make_train(static, env, agent: Agent):
         memory = replay.init(static.memory, env.obs_size, env.action_size)
         return Carry(agent.init(agent_key), memory, envs), jax.random.split(key, static.epochs)
 
+    def learn(learner, memory: replay.Replay, hp, key):
+        """``updates`` calls of agent.learn; the mean critic loss and q."""
+        keys = key[None] if static.updates == 1 else jax.random.split(key, static.updates)
+
+        def one(learner, key):
+            learner, critic_loss, q = agent.learn(learner, memory, hp, key)
+            return learner, (critic_loss, q)
+
+        learner, (critic_loss, q) = jax.lax.scan(one, learner, keys)
+        return learner, jnp.mean(critic_loss), jnp.mean(q)
+
     def iteration(carry: Carry, hp, key, i):
-        """One step of every env, then (after the warm-up) one update. ``i``: the iteration index."""
+        """One step of every env, then (after the warm-up) the updates. ``i``: the iteration index."""
         act_key, env_key, learn_key = jax.random.split(key, 3)
         explored = agent.explore(carry.learner, carry.envs.obs, act_key)
         uniform = jax.random.uniform(act_key, explored.shape, minval=-1.0, maxval=1.0)
@@ -91,7 +104,7 @@ def make_train(static, env, agent: Agent):
         memory = replay.add(carry.memory, replay.Transitions(carry.envs.obs, action, out.reward, out.next_obs,
                                                             out.terminated.astype(jnp.float32)))
         learner, critic_loss, q = jax.lax.cond(
-            i >= warmup, lambda lr: agent.learn(lr, memory, hp, learn_key),
+            i >= warmup, lambda lr: learn(lr, memory, hp, learn_key),
             lambda lr: (lr, jnp.float32(jnp.nan), jnp.float32(jnp.nan)), carry.learner)
         return Carry(learner, memory, out.envs), (out.ended_return, out.ended, critic_loss, q)
 
@@ -104,10 +117,10 @@ def make_train(static, env, agent: Agent):
             (index, jax.random.split(steps_key, static.iterations)))
         eval_return, eval_length = episodes.evaluate(
             env, lambda obs: agent.act(carry.learner, obs) * high, eval_key, static.eval_episodes, static.horizon)
-        count = jnp.sum(ended)
+        train_return, count = loop.ended_mean(return_sum, ended)
         metrics = {
-            "env_steps": (k + 1) * steps_per_epoch,
-            "train_return_mean": jnp.where(count > 0, jnp.sum(return_sum) / jnp.maximum(count, 1), jnp.nan),
+            "env_steps": (k + 1) * static.steps_per_epoch,
+            "train_return_mean": train_return,
             "train_episodes": count,
             "eval_return_mean": eval_return,
             "eval_length_mean": eval_length,
@@ -116,13 +129,4 @@ def make_train(static, env, agent: Agent):
         }
         return carry, metrics
 
-    def summarise(metrics):
-        return jnp.int32(steps_per_epoch), metrics["eval_return_mean"]
-
-    def train(key: jax.Array, hp) -> dict[str, jax.Array]:
-        return loop.train_one(start, epoch, static.epochs, key, hp)
-
-    def train_grid(keys: jax.Array, hp, progress: Callable | None = None):
-        return loop.train_grid(start, epoch, summarise, static.epochs, keys, hp, progress, every=1)
-
-    return train, train_grid
+    return loop.epoch_trainers(start, epoch, static)

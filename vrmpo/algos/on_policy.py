@@ -275,10 +275,10 @@ def make_train(static: Static, env):
             return env_action(head.mode(head.out(learner.policy, learner.normaliser.apply(obs, norm))))
 
         eval_return, eval_length = episodes.evaluate(env, act, eval_key, static.eval_episodes, static.horizon)
-        count = jnp.sum(ended)
+        train_return, count = loop.ended_mean(return_sum, ended)
         metrics = {
             "env_steps": (k + 1) * static.steps_per_epoch,
-            "train_return_mean": jnp.where(count > 0, jnp.sum(return_sum) / jnp.maximum(count, 1), jnp.nan),
+            "train_return_mean": train_return,
             "train_episodes": count,
             "eval_return_mean": eval_return,
             "eval_length_mean": eval_length,
@@ -287,13 +287,4 @@ def make_train(static: Static, env):
         }
         return carry, metrics
 
-    def summarise(metrics):
-        return jnp.int32(static.steps_per_epoch), metrics["eval_return_mean"]
-
-    def train(key: jax.Array, hp: HParams) -> dict[str, jax.Array]:
-        return loop.train_one(start, epoch, static.epochs, key, hp)
-
-    def train_grid(keys: jax.Array, hp: HParams, progress: Callable | None = None):
-        return loop.train_grid(start, epoch, summarise, static.epochs, keys, hp, progress, every=1)
-
-    return train, train_grid
+    return loop.epoch_trainers(start, epoch, static)
