@@ -9,10 +9,10 @@ from vrmpo import results
 
 def test_tidy_rows_and_cumulative_counts():
     metrics = {"return_mean": np.array([[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]]),
-               "steps": np.array([[5, 6, 7], [1, 1, 1]])}
-    frame = results.tidy(metrics, {"seed": np.array([0, 1])}, {"env": "e"}, np.array([2, 1, 1]))
+               "steps": np.array([[5, 6, 7], [1, 1, 1]]), "trajectories": np.array([[2, 1, 1], [2, 3, 1]])}
+    frame = results.tidy(metrics, {"seed": np.array([0, 1])}, {"env": "e"})
     assert frame.columns.tolist() == ["env", "seed", "iteration", "trajectories", "env_steps", "return_mean"]
-    assert frame.trajectories.tolist() == [2, 3, 4, 2, 3, 4]
+    assert frame.trajectories.tolist() == [2, 3, 4, 2, 5, 6]
     assert frame.env_steps.tolist() == [5, 11, 18, 1, 2, 3]
     assert frame.seed.tolist() == [0, 0, 0, 1, 1, 1]
 

@@ -7,7 +7,7 @@ import pytest
 
 from vrmpo import policies
 from vrmpo.envs import short_corridor as sc
-from vrmpo.rollout import Trajectories, rollout, step_weights, surrogate_loss
+from vrmpo.rollout import Trajectories, gradient_fns, rollout, step_weights, surrogate_loss
 
 ENV = sc.ShortCorridor()
 POLICY = policies.linear_softmax(ENV)
@@ -93,3 +93,34 @@ def test_masked_steps_carry_no_reward_and_episodes_end_at_the_goal():
     np.testing.assert_array_equal(traj.rewards.sum(1), -lengths)
     # a mask is 1...1 0...0: no step after the end counts
     assert bool(jnp.all(jnp.diff(traj.mask, axis=1) <= 0))
+
+
+def test_importance_weighted_gradient_and_hessian_vector_product_are_unbiased():
+    """gradient_fns on trajectories from theta_s: the weighted gradient at another theta estimates
+    -grad J(theta), and the Hessian-vector product at theta_s estimates -Hessian J(theta_s) v (exact J)."""
+    theta_s, theta, v = theta_for(0.4), theta_for(0.45), jnp.array([1.0, -1.0])
+    n = 8000
+    traj = rollout(jax.random.key(5), ENV, POLICY, theta_s, n, 400)
+    weights = step_weights(traj, 1.0, "reward_to_go")
+
+    def one(i):
+        single = Trajectories(*(x[i][None] for x in traj))
+        _, weighted, hvp = gradient_fns(POLICY, single, weights[i][None], theta_s)
+        return weighted(theta), hvp(v)
+
+    w_est, h_est = (np.asarray(a) for a in jax.lax.map(one, jnp.arange(n), batch_size=500))  # [N, 2] each
+    exact_w = -np.asarray(jax.grad(ENV.exact_objective)(theta))
+    exact_h = -np.asarray(jax.jvp(jax.grad(ENV.exact_objective), (theta_s,), (v,))[1])
+    for est, exact in ((w_est, exact_w), (h_est, exact_h)):
+        se = est.std(0) / np.sqrt(n)
+        assert np.all(np.abs(est.mean(0) - exact) < 4 * se + 1e-3), (est.mean(0), exact, se)
+        assert np.linalg.norm(exact) > 4 * np.linalg.norm(se)  # the test can tell a wrong sign or scale
+    # the batch functions are the means of the per-trajectory ones; at theta_s the weights are 1
+    grad_fn, weighted, hvp = gradient_fns(POLICY, traj, weights, theta_s)
+    np.testing.assert_allclose(weighted(theta), w_est.mean(0), rtol=2e-4, atol=1e-5)
+    np.testing.assert_allclose(hvp(v), h_est.mean(0), rtol=2e-4, atol=1e-5)
+    np.testing.assert_allclose(weighted(theta_s), grad_fn(theta_s), rtol=1e-5, atol=1e-6)
+    # and the product is the derivative of the weighted gradient along v
+    eps = 1e-2
+    fd = (weighted(theta_s + eps * v) - weighted(theta_s - eps * v)) / (2 * eps)
+    np.testing.assert_allclose(hvp(v), fd, rtol=2e-3, atol=1e-4)

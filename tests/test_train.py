@@ -28,8 +28,25 @@ def test_each_preset_composes_and_runs(algo, run_config, tmp_path):
     pd.testing.assert_frame_equal(on_disk, frame, check_dtype=False, rtol=1e-6)
 
 
+PEERS = ["svrpg", "srvr_pg", "hapg", "storm_pg", "page_pg"]
+
+
+@pytest.mark.parametrize("algo", PEERS)
+def test_each_peer_preset_runs_and_counts_its_trajectories(algo, run_config, tmp_path):
+    run = run_config(f"algo={algo}", "num_seeds=2", "budget.trajectories=96", "algo.mirror.p=1.5")
+    frame = train.run(run, tmp_path, **QUIET)
+    assert frame.estimator.unique().tolist() == [algo] and frame.mirror.unique().tolist() == ["lp"]
+    assert np.isfinite(frame[["return_mean", "value_exact"]].to_numpy()).all()
+    per_iteration = frame.groupby("seed").trajectories.diff().fillna(frame.trajectories).to_numpy()
+    first = frame.iteration.to_numpy() % run.static().steps_per_epoch == 1  # each epoch's big batch
+    assert (per_iteration[first] == 16).all()
+    # PAGE-PG's inner steps are a big batch (16) or a small one (4) by its coin; the others' are small
+    assert set(per_iteration[~first]) == ({4, 16} if algo == "page_pg" else {4})
+
+
 @pytest.mark.parametrize("algo, extra", [("vpg", ()), ("reinforce", ()), ("mpo", ("sweep.p=[1.5,3]",)),
-                                         ("vrmpo", ("sweep.p=[1.5,3]",)),
+                                         ("vrmpo", ("sweep.p=[1.5,3]",)), ("hapg", ("sweep.p=[1.5,3]",)),
+                                         ("page_pg", ("sweep.p=[1.5,3]",)),
                                          ("vrmpo", ("sweep.p=[1.5,3]", "algo.epoch_output=uniform"))])
 def test_lone_seed_equals_its_member_of_the_vmapped_grid(algo, extra, run_config, tmp_path):
     grid = train.run(run_config(f"algo={algo}", "num_seeds=5", "budget.trajectories=120", *extra),

@@ -49,6 +49,8 @@ class AlgoConfig:
 
     name: str
     estimator: str
+    estimator_options: tuple[tuple[str, float], ...]  # algo.estimator.<option> of estimators.SPECS
+    refresh_prob: float | None  # algo.estimator.refresh_prob, for estimators that flip a coin (PAGE-PG)
     gradient: str
     mirror: str
     p: float  # 2.0 for the Euclidean map
@@ -105,7 +107,8 @@ class RunConfig:
             raise ConfigError(
                 f"budget.trajectories={self.trajectories} is below one epoch of {per_epoch} trajectories "
                 f"(algo.big_batch + algo.inner_steps * algo.batch)")
-        return Static(a.estimator, a.gradient, a.mirror, epochs, a.big_batch, a.batch,
+        return Static(a.estimator, a.estimator_options, _nan(a.refresh_prob), a.gradient, a.mirror, epochs,
+                      a.big_batch, a.batch,
                       a.inner_steps, a.epoch_output, self.env.horizon, a.step_size)
 
 
@@ -312,9 +315,15 @@ def _flag(cfg: DictConfig, key: str) -> bool:
 
 
 def _trajectory(cfg: DictConfig, mirror_name: str, p: float) -> AlgoConfig:
+    name = _choice(cfg, "algo.estimator.name", estimators.ESTIMATORS)
+    spec = estimators.SPECS[name]
     return AlgoConfig(
         name=OmegaConf.select(cfg, "algo.name"),
-        estimator=_choice(cfg, "algo.estimator.name", estimators.ESTIMATORS),
+        estimator=name,
+        estimator_options=tuple((k, _number(cfg, f"algo.estimator.{k}", float, low=0.0, high=1.0))
+                                for k in spec.options),
+        refresh_prob=(_number(cfg, "algo.estimator.refresh_prob", float, low=0.0, high=1.0, low_open=True)
+                      if spec.coin else None),
         gradient=_choice(cfg, "algo.gradient", GRADIENTS),
         mirror=mirror_name,
         p=p,

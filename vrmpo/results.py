@@ -12,21 +12,20 @@ import pandas as pd
 METRICS_FILE = "metrics.csv"
 
 
-def tidy(metrics: dict[str, np.ndarray], grid: dict[str, np.ndarray], constants: dict[str, object],
-         trajectories_per_iteration: np.ndarray) -> pd.DataFrame:
+def tidy(metrics: dict[str, np.ndarray], grid: dict[str, np.ndarray], constants: dict[str, object]) -> pd.DataFrame:
     """One row per (grid member, iteration).
 
-    ``metrics`` arrays are [G, T] (``steps`` among them), ``grid`` columns are
-    [G], ``trajectories_per_iteration`` is [T]. Adds the cumulative sample
-    counts ``trajectories`` and ``env_steps``, the paper's x-axis.
+    ``metrics`` arrays are [G, T] (per-iteration ``trajectories`` and ``steps``
+    among them), ``grid`` columns are [G]. Those two become the cumulative
+    sample counts ``trajectories`` and ``env_steps``, the paper's x-axis.
     """
     num_runs, num_iters = next(iter(metrics.values())).shape
     columns = {k: np.repeat(np.asarray(v), num_iters) for k, v in grid.items()}
     columns["iteration"] = np.tile(np.arange(1, num_iters + 1), num_runs)
-    columns["trajectories"] = np.tile(np.cumsum(trajectories_per_iteration), num_runs)
+    columns["trajectories"] = np.cumsum(np.asarray(metrics["trajectories"], np.int64), axis=1).reshape(-1)
     columns["env_steps"] = np.cumsum(np.asarray(metrics["steps"], np.int64), axis=1).reshape(-1)
     for k, v in metrics.items():
-        if k != "steps":
+        if k not in ("steps", "trajectories"):
             columns[k] = np.asarray(v).reshape(-1)
     return _with_constants(columns, constants)
 

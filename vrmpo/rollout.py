@@ -91,6 +91,13 @@ def step_weights(traj: Trajectories, gamma, gradient: str) -> jax.Array:
     return weights * traj.mask
 
 
+def trajectory_log_prob(params, policy, traj: Trajectories) -> jax.Array:
+    """log p(tau_j | params) up to the dynamics' terms: sum_t mask_jt log pi_params(a_jt | s_jt), shape [N]."""
+    logits = jax.vmap(jax.vmap(policy.logits, (None, 0)), (None, 0))(params, traj.obs)
+    logp = jnp.take_along_axis(jax.nn.log_softmax(logits), traj.actions[..., None], -1)[..., 0]
+    return jnp.sum(logp * traj.mask, axis=1)
+
+
 def surrogate_loss(params, policy, traj: Trajectories, weights: jax.Array) -> jax.Array:
     """-1/N sum_j sum_t w_jt log pi_params(a_jt | s_jt): its gradient is -1/N sum_j g(tau_j | params)."""
     logits = jax.vmap(jax.vmap(policy.logits, (None, 0)), (None, 0))(params, traj.obs)
@@ -121,3 +128,28 @@ def policy_gradient(params, policy, traj: Trajectories, weights: jax.Array, chun
 
     zeros = jax.tree.map(jnp.zeros_like, params)
     return jax.lax.fori_loop(0, (longest + chunk - 1) // chunk, add_chunk, zeros)
+
+
+def gradient_fns(policy, traj: Trajectories, weights: jax.Array, theta_s):
+    """``(grad_fn, weighted_grad_fn, hvp_fn)`` of one batch sampled at ``theta_s`` (``vrmpo.estimators``).
+
+    grad_fn(theta) = -1/N sum_j g(tau_j | theta) (``policy_gradient``);
+    weighted_grad_fn(theta) = -1/N sum_j w_j(theta) g(tau_j | theta), w_j(theta) = p(tau_j|theta) / p(tau_j|theta_s),
+    unbiased for -grad J(theta) (importance sampling);
+    hvp_fn(v) = d/de weighted_grad_fn(theta_s + e v) at e = 0
+    = -1/N sum_j [g(tau_j) <grad log p(tau_j), v> + grad g(tau_j) v] at theta_s, unbiased for
+    -Hessian J(theta_s) v (Shen et al. 2019, eq. 7), by forward-over-reverse differentiation.
+    """
+    log_p_s = trajectory_log_prob(theta_s, policy, traj)
+
+    def grad_fn(theta):
+        return policy_gradient(theta, policy, traj, weights)
+
+    def weighted_grad_fn(theta):
+        ratio = jnp.exp(trajectory_log_prob(theta, policy, traj) - log_p_s)  # [N]
+        return policy_gradient(theta, policy, traj, weights * ratio[:, None])
+
+    def hvp_fn(v):
+        return jax.jvp(weighted_grad_fn, (theta_s,), (v,))[1]
+
+    return grad_fn, weighted_grad_fn, hvp_fn

@@ -125,7 +125,7 @@ def to_frame(run: RunConfig, static, grid: Grid, metrics) -> pd.DataFrame:
     else:
         constants = {**head, "estimator": a.estimator, "gradient": a.gradient, "mirror": a.mirror,
                      "step_size": a.step_size}
-        frame = tidy(metrics, columns, constants, static.trajectories_per_iteration())
+        frame = tidy(metrics, columns, constants)
     frame.insert(frame.columns.get_loc("seed"), "gamma", run.env.gamma)
     return frame
 

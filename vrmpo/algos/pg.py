@@ -18,13 +18,12 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 import optax
 
 from vrmpo import estimators
 from vrmpo import mirror as mirror_lib
 from vrmpo.algos import loop
-from vrmpo.rollout import policy_gradient, rollout, step_weights
+from vrmpo.rollout import gradient_fns, rollout, step_weights
 
 EPOCH_OUTPUTS = ("last", "uniform")
 
@@ -42,6 +41,8 @@ class Static:
     """Choices fixed at compile time."""
 
     estimator: str
+    estimator_options: tuple[tuple[str, float], ...]  # (key, value) pairs for estimators.make
+    refresh_prob: float  # PAGE-PG's chance of a big batch at an inner step (estimators with Spec.coin)
     gradient: str  # full_return | reward_to_go
     mirror: str
     epochs: int  # K
@@ -56,19 +57,15 @@ class Static:
     def steps_per_epoch(self) -> int:
         return 1 + self.inner_steps
 
-    def trajectories_per_iteration(self) -> np.ndarray:
-        """Trajectories sampled at each iteration, shape [K * m]."""
-        epoch = [self.big_batch] + [self.batch] * self.inner_steps
-        return np.tile(np.asarray(epoch, np.int64), self.epochs)
-
 
 def make_train(static: Static, env, policy, exact_objective: Callable | None = None):
     """Returns ``(train, train_grid)``, both pure and jittable.
 
     ``train(key, hparams) -> metrics`` is one run. ``metrics`` maps names to
     arrays of shape [K * m], one entry per policy update: ``return_mean`` and
-    ``length_mean`` of the trajectories sampled at that iteration
-    (undiscounted), ``steps`` (real env steps in them), and, where
+    ``length_mean`` of the trajectories used at that iteration
+    (undiscounted), ``steps`` (real env steps in them), ``trajectories`` (how
+    many; PAGE-PG's vary with its coin), and, where
     ``exact_objective`` is given, ``value_exact`` = J(theta) of the policy that
     sampled them.
 
@@ -104,7 +101,7 @@ def make_train(static: Static, env, policy, exact_objective: Callable | None = N
 def _optimizer(static: Static, hp: HParams) -> optax.GradientTransformationExtraArgs:
     """The estimator chained with the mirror step: the whole method (Algorithm 1 / 2)."""
     return optax.chain(
-        estimators.make(static.estimator),
+        estimators.make(static.estimator, **dict(static.estimator_options)),
         mirror_lib.mirror_descent(hp.lr, mirror_lib.make(static.mirror, hp.p), static.step_size),
     )
 
@@ -115,18 +112,32 @@ def _epoch(static: Static, env, policy, exact_objective, opt, hp: HParams, carry
     Returns the next (params, opt_state) and the metrics of its m iterations, each [m].
     """
 
+    spec = estimators.SPECS[static.estimator]
+
     def iteration(params, opt_state, key, num_trajectories: int, refresh: bool):
-        traj = rollout(key, env, policy, params, num_trajectories, static.horizon)
+        # extra keys by fold_in, so the rollouts of the earlier estimators keep their keys
+        point_key, coin_key = jax.random.fold_in(key, 1), jax.random.fold_in(key, 2)
+        used = num_trajectories
+        if spec.coin and not refresh:  # PAGE-PG: a big batch with probability refresh_prob
+            refresh = jax.random.bernoulli(coin_key, static.refresh_prob)
+            num_trajectories = static.big_batch
+            used = jnp.where(refresh, static.big_batch, static.batch)
+        theta_s = params if spec.sample_point is None or refresh is True else spec.sample_point(
+            opt_state[0], params, point_key)
+        traj = rollout(key, env, policy, theta_s, num_trajectories, static.horizon)
         weights = step_weights(traj, hp.gamma, static.gradient)
-
-        def grad_fn(theta):
-            return policy_gradient(theta, policy, traj, weights)
-
-        updates, opt_state = opt.update(grad_fn(params), opt_state, params, grad_fn=grad_fn, refresh=refresh)
+        keep = jnp.ones(num_trajectories)
+        if spec.coin:  # without the big batch, only the first N2 trajectories count (and are counted)
+            keep = (jnp.arange(num_trajectories) < used).astype(jnp.float32)
+            weights = weights * (keep * num_trajectories / used)[:, None]
+        grad_fn, weighted_grad_fn, hvp_fn = gradient_fns(policy, traj, weights, theta_s)
+        updates, opt_state = opt.update(grad_fn(params), opt_state, params, grad_fn=grad_fn,
+                                        weighted_grad_fn=weighted_grad_fn, hvp_fn=hvp_fn, key=point_key,
+                                        refresh=refresh)
         returns = jnp.sum(traj.rewards, axis=1)
         lengths = jnp.sum(traj.mask, axis=1)
-        metrics = {"return_mean": jnp.mean(returns), "length_mean": jnp.mean(lengths),
-                   "steps": jnp.sum(lengths)}
+        metrics = {"return_mean": jnp.sum(returns * keep) / used, "length_mean": jnp.sum(lengths * keep) / used,
+                   "steps": jnp.sum(lengths * keep), "trajectories": jnp.asarray(used, jnp.int32)}
         if exact_objective is not None:
             metrics["value_exact"] = exact_objective(params)
         return optax.apply_updates(params, updates), opt_state, metrics

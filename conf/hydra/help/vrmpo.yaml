@@ -39,6 +39,12 @@ template: |
     vrmpo_traj  recursive estimator, Algorithm 2 (eq. 25-26): trajectories, discrete actions
     vrmpo_ac    Algorithm 3 (D.2): off-policy actor-critic, replay memory, two critics, recursive
                 l_p mirror steps for the actor; continuous actions (pendulum, MuJoCo on MJX)
+  Variance-reduced peers (trajectory form, any mirror map, VRMPO's batches):
+    svrpg      SVRPG (Papini et al. 2018, eq. 31): snapshot gradient + importance-weighted correction
+    srvr_pg    SRVR-PG (Xu et al. 2020): the recursion with importance weights
+    hapg       HAPG (Shen et al. 2019, eq. 32): Hessian-vector-product correction at a random point
+    storm_pg   STORM-PG (Yuan et al. 2020): recursive momentum (algo.estimator.beta)
+    page_pg    PAGE-PG (Gargiani et al. 2022): big batch with probability algo.estimator.refresh_prob
   Baselines of Table 2 (D.5), in the same loop and CSV schema, 400-300 nets by default:
     td3        TD3 (sfujim/TD3): clipped double Q, target smoothing, delayed actor; continuous actions
     ddpg       DDPG as sfujim/TD3's OurDDPG: one critic, no smoothing, no delay; continuous actions
