@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Issue 6's GPU benchmark as one device command (run from the repository root after installing .whl, see
-# ../shared/device/README.md): raw MJX hopper stepping with XLA's default and with while/conditional
-# command buffers, then scripts/bench_gpu.py. Everything is written straight into OUT, so a call cut
+# ../shared/device/README.md): scripts/bench_gpu.py, then raw MJX hopper stepping with XLA's default and
+# with while/conditional command buffers. Everything is written straight into OUT, so a call cut
 # short still brings back the rows measured so far.
 #   scripts/gpu_bench.sh "$OUT" [SECONDS for bench_gpu.py]
 set -uo pipefail
@@ -13,6 +13,6 @@ python3 -m pip list 2>/dev/null | grep -i -E "^(jax|jaxlib|brax|mujoco|mujoco-mj
 raw="import sys; sys.path.insert(0, 'scripts'); import bench_mjx; from vrmpo import envs
 env = envs.make('hopper')
 print('256 envs: (env steps/s, compile s) =', bench_mjx.raw_steps_per_second(env, 256, 300), flush=True)"
+timeout "$budget" python3 scripts/bench_gpu.py --out "$out/bench" > "$out/bench.log" 2>&1
 timeout 60 python3 -c "$raw" > "$out/raw_default.log" 2>&1
 XLA_FLAGS=--xla_gpu_enable_command_buffer=+WHILE,+CONDITIONAL timeout 60 python3 -c "$raw" > "$out/raw_cmdbuf.log" 2>&1
-timeout "$budget" python3 scripts/bench_gpu.py --out "$out/bench" > "$out/bench.log" 2>&1
