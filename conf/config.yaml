@@ -9,6 +9,7 @@ defaults:
 
 seed: 0          # first seed; the run uses seed, seed+1, ..., seed+num_seeds-1
 num_seeds: 8     # vmapped seeds
+diagnostics: false  # per iteration: exact ||grad J||, the Bregman gradient mapping norm, ||G - grad J||^2 (short_corridor, random_mdp)
 budget:
   trajectories: 2000   # trajectory form: sampled trajectories per run; epochs = budget // trajectories per epoch
   env_steps: 1000000   # actor-critic form (Algorithm 3): env steps per run; epochs = budget // algo.epoch_steps

@@ -51,17 +51,19 @@ def test_help_lists_groups_and_options(tmp_path):
                  "vrmpo_ac, vrmpo_traj"),
                  "algo/estimator: hapg, monte_carlo, page_pg, recursive, running_mean, srvr_pg, storm_pg, svrpg",
                  "algo/mirror: euclidean, lp", "svrpg      SVRPG (Papini et al. 2018, eq. 31)",
-                 "env: acrobot, cartpole, halfcheetah, hopper, inverted_double_pendulum, inverted_pendulum, mountain_car, pendulum, reacher, short_corridor, walker2d",
+                 "env: acrobot, cartpole, halfcheetah, hopper, inverted_double_pendulum, inverted_pendulum, mountain_car, pendulum, random_mdp, reacher, short_corridor, walker2d",
                  "vrmpo_traj  recursive estimator, Algorithm 2", "vrmpo_ac    Algorithm 3",
                  "vrmpo      the form follows the env", "td3        TD3", "ppo        PPO"]:
         assert line in res.stdout, line
 
 
 BAD = [
-    (["env=atari"], "env=atari is unknown; choose from acrobot, cartpole, halfcheetah, hopper, inverted_double_pendulum, inverted_pendulum, mountain_car, pendulum, reacher, short_corridor, walker2d"),
+    (["env=atari"], "env=atari is unknown; choose from acrobot, cartpole, halfcheetah, hopper, inverted_double_pendulum, inverted_pendulum, mountain_car, pendulum, random_mdp, reacher, short_corridor, walker2d"),
     (["algo=sac"], ("algo=sac is unknown; choose from ddpg, hapg, mpo, page_pg, ppo, reinforce, srvr_pg, storm_pg, "
                     "svrpg, td3, trpo, vpg, vrmpo, vrmpo_ac, vrmpo_traj")),
     (["algo=storm_pg", "algo.estimator.beta=1.5"], "algo.estimator.beta must be <= 1.0"),
+    (["env=cartpole", "diagnostics=true"], "diagnostics=true needs a trajectory algorithm on an env with a closed-form J"),
+    (["diagnostics=3"], "diagnostics must be true or false, got 3"),
     (["algo=page_pg", "algo.estimator.refresh_prob=0"], "algo.estimator.refresh_prob must be > 0.0"),
     (["env=hopper", "algo=mpo"], ("algo=mpo is a trajectory method for discrete actions, but env=hopper has "
                                  "continuous actions; use algo=vrmpo or algo=vrmpo_ac there")),

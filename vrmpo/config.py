@@ -60,6 +60,7 @@ class AlgoConfig:
     inner_steps: int
     epoch_output: str
     step_size: str
+    diagnostics: bool  # the exact per-iteration diagnostics (pg.DIAGNOSTICS); needs a closed-form J
     form: str = "trajectory"
 
 
@@ -108,8 +109,8 @@ class RunConfig:
                 f"budget.trajectories={self.trajectories} is below one epoch of {per_epoch} trajectories "
                 f"(algo.big_batch + algo.inner_steps * algo.batch)")
         return Static(a.estimator, a.estimator_options, _nan(a.refresh_prob), a.gradient, a.mirror, epochs,
-                      a.big_batch, a.batch,
-                      a.inner_steps, a.epoch_output, self.env.horizon, a.step_size)
+                      a.big_batch, a.batch, a.inner_steps, a.epoch_output, self.env.horizon, a.step_size,
+                      a.diagnostics)
 
 
 def _nan(value: float | None) -> float:
@@ -333,6 +334,7 @@ def _trajectory(cfg: DictConfig, mirror_name: str, p: float) -> AlgoConfig:
         inner_steps=_number(cfg, "algo.inner_steps", int, low=0),
         epoch_output=_choice(cfg, "algo.epoch_output", EPOCH_OUTPUTS),
         step_size=_choice(cfg, "algo.step_size", mirror.STEP_SIZES),
+        diagnostics=_flag(cfg, "diagnostics"),
     )
 
 
@@ -352,6 +354,11 @@ def from_hydra(cfg: DictConfig) -> RunConfig:
     """Validates the composed Hydra config and returns it as a ``RunConfig``."""
     env = _env(cfg)
     algo = _algo(cfg, _form(cfg, env))
+    if _flag(cfg, "diagnostics") and (algo.form != "trajectory" or env.name not in envs.EXACT
+                                      or env.policy != "linear_softmax"):
+        raise ConfigError(f"diagnostics=true needs a trajectory algorithm on an env with a closed-form J and "
+                          f"env.policy=linear_softmax ({', '.join(sorted(envs.EXACT))}), not "
+                          f"env={env.name} algo={algo.name}")
     name = algo.name
     if algo.p is None and OmegaConf.select(cfg, "sweep.p") is not None:
         raise ConfigError(f"sweep.p needs a mirror map, and algo={name} has none")

@@ -26,6 +26,7 @@ from vrmpo.algos import loop
 from vrmpo.rollout import gradient_fns, rollout, step_weights
 
 EPOCH_OUTPUTS = ("last", "uniform")
+DIAGNOSTICS = ("grad_norm_exact", "gradient_mapping_norm", "estimate_error")  # per iteration, diagnostics=true
 
 
 class HParams(NamedTuple):
@@ -52,6 +53,7 @@ class Static:
     epoch_output: str  # last | uniform (Algorithm 2, line 8)
     horizon: int
     step_size: str  # fixed (the paper) | normalised (vrmpo.mirror.mirror_descent)
+    diagnostics: bool  # log DIAGNOSTICS per iteration (needs exact_objective)
 
     @property
     def steps_per_epoch(self) -> int:
@@ -78,11 +80,12 @@ def make_train(static: Static, env, policy, exact_objective: Callable | None = N
     def start(key: jax.Array, hp: HParams):
         init_key, key = jax.random.split(key)
         params = policy.init(init_key)
-        return (params, _optimizer(static, hp).init(params)), jax.random.split(key, static.epochs)
+        estimator, step = _transforms(static, hp)
+        return (params, (estimator.init(params), step.init(params))), jax.random.split(key, static.epochs)
 
     def epoch(carry, hp: HParams, key: jax.Array, k):
         del k
-        return _epoch(static, env, policy, exact_objective, _optimizer(static, hp), hp, carry, key)
+        return _epoch(static, env, policy, exact_objective, _transforms(static, hp), hp, carry, key)
 
     def summarise(metrics):  # metrics of one epoch, each [m]
         return jnp.sum(metrics["steps"]), metrics["return_mean"][-1]
@@ -98,21 +101,39 @@ def make_train(static: Static, env, policy, exact_objective: Callable | None = N
     return train, train_grid
 
 
-def _optimizer(static: Static, hp: HParams) -> optax.GradientTransformationExtraArgs:
-    """The estimator chained with the mirror step: the whole method (Algorithm 1 / 2)."""
-    return optax.chain(
-        estimators.make(static.estimator, **dict(static.estimator_options)),
-        mirror_lib.mirror_descent(hp.lr, mirror_lib.make(static.mirror, hp.p), static.step_size),
-    )
+def _transforms(static: Static, hp: HParams):
+    """(estimator, mirror step): applied in turn, they are the whole method (Algorithm 1 / 2), as
+    ``optax.chain`` of the two would be, with the estimate G between them kept for the diagnostics."""
+    return (estimators.make(static.estimator, **dict(static.estimator_options)),
+            mirror_lib.mirror_descent(hp.lr, mirror_lib.make(static.mirror, hp.p), static.step_size))
 
 
-def _epoch(static: Static, env, policy, exact_objective, opt, hp: HParams, carry, key):
+def diagnostics(static: Static, hp: HParams, exact_objective: Callable, params, estimate) -> dict:
+    """Exact per-iteration diagnostics at theta_t = ``params`` with the estimate G_t = ``estimate``:
+
+    ``grad_norm_exact`` = ||grad J(theta_t)||_2;
+    ``gradient_mapping_norm`` = ||G^psi_{alpha, <-grad J, .>}(theta_t)||_2, the Bregman gradient mapping
+    of eq. 10/13, (theta - theta+) / alpha with theta+ = grad_psi_star(grad_psi(theta) + alpha grad J(theta))
+    and alpha = lr (for p = 2 it is grad J itself);
+    ``estimate_error`` = ||G_t - (-grad J(theta_t))||_2^2, G being an estimate of the loss gradient.
+    """
+    grad = jax.grad(exact_objective)(params)
+    mirror = mirror_lib.make(static.mirror, hp.p)
+    plus = mirror.grad_psi_star(jax.tree.map(lambda d, g: d + hp.lr * g, mirror.grad_psi(params), grad))
+    sq = lambda tree: sum(jnp.sum(x**2) for x in jax.tree.leaves(tree))
+    return {"grad_norm_exact": jnp.sqrt(sq(grad)),
+            "gradient_mapping_norm": jnp.sqrt(sq(jax.tree.map(lambda a, b: (a - b) / hp.lr, params, plus))),
+            "estimate_error": sq(jax.tree.map(jnp.add, estimate, grad))}
+
+
+def _epoch(static: Static, env, policy, exact_objective, transforms, hp: HParams, carry, key):
     """One epoch: a big batch of N1, then m - 1 inner steps of N2 (Algorithm 2, lines 3-8).
 
     Returns the next (params, opt_state) and the metrics of its m iterations, each [m].
     """
 
     spec = estimators.SPECS[static.estimator]
+    estimator, step = transforms
 
     def iteration(params, opt_state, key, num_trajectories: int, refresh: bool):
         # extra keys by fold_in, so the rollouts of the earlier estimators keep their keys
@@ -131,15 +152,19 @@ def _epoch(static: Static, env, policy, exact_objective, opt, hp: HParams, carry
             keep = (jnp.arange(num_trajectories) < used).astype(jnp.float32)
             weights = weights * (keep * num_trajectories / used)[:, None]
         grad_fn, weighted_grad_fn, hvp_fn = gradient_fns(policy, traj, weights, theta_s)
-        updates, opt_state = opt.update(grad_fn(params), opt_state, params, grad_fn=grad_fn,
-                                        weighted_grad_fn=weighted_grad_fn, hvp_fn=hvp_fn, key=point_key,
-                                        refresh=refresh)
+        estimate, estimator_state = estimator.update(grad_fn(params), opt_state[0], params, grad_fn=grad_fn,
+                                                     weighted_grad_fn=weighted_grad_fn, hvp_fn=hvp_fn,
+                                                     key=point_key, refresh=refresh)
+        updates, step_state = step.update(estimate, opt_state[1], params)
+        opt_state = (estimator_state, step_state)
         returns = jnp.sum(traj.rewards, axis=1)
         lengths = jnp.sum(traj.mask, axis=1)
         metrics = {"return_mean": jnp.sum(returns * keep) / used, "length_mean": jnp.sum(lengths * keep) / used,
                    "steps": jnp.sum(lengths * keep), "trajectories": jnp.asarray(used, jnp.int32)}
         if exact_objective is not None:
             metrics["value_exact"] = exact_objective(params)
+        if static.diagnostics:
+            metrics |= diagnostics(static, hp, exact_objective, params, estimate)
         return optax.apply_updates(params, updates), opt_state, metrics
 
     track = static.epoch_output == "uniform"

@@ -15,6 +15,7 @@ from collections.abc import Callable
 from functools import partial
 
 from vrmpo.envs.classic_control import GymnaxEnv
+from vrmpo.envs.random_mdp import RandomMDP
 from vrmpo.envs.short_corridor import ShortCorridor
 
 
@@ -30,11 +31,13 @@ def _brax(brax_name: str, backend: str = "mjx"):
 BACKENDS = ("mjx", "generalized", "positional", "spring")  # brax's; see vrmpo.envs.mjx
 MUJOCO = ("hopper", "walker2d", "halfcheetah", "reacher", "inverted_pendulum", "inverted_double_pendulum")
 
+EXACT = frozenset({"short_corridor", "random_mdp"})  # closed-form J(theta) under the linear softmax policy
 CONTINUOUS = frozenset({"pendulum", *MUJOCO})
 ON_POLICY = frozenset({"cartpole", "acrobot", "mountain_car", *CONTINUOUS})  # PPO and TRPO's envs
 
 ENVS: dict[str, Callable[..., object]] = {
     "short_corridor": ShortCorridor,
+    "random_mdp": RandomMDP,
     "cartpole": partial(GymnaxEnv, "CartPole-v1"),
     "acrobot": partial(GymnaxEnv, "Acrobot-v1"),
     "mountain_car": partial(GymnaxEnv, "MountainCar-v0"),
@@ -47,7 +50,7 @@ def backend(env_config) -> str:
     """The simulator a run used, for the CSV: brax's backend for MuJoCo tasks, else gymnax or jax."""
     if env_config.backend is not None:
         return env_config.backend
-    return "jax" if env_config.name == "short_corridor" else "gymnax"
+    return "jax" if env_config.name in ("short_corridor", "random_mdp") else "gymnax"
 
 
 def make(name: str, **options):
