@@ -31,7 +31,7 @@ def run(estimator, thetas, refresh_every, grad=exact_grad, hessian=None, coin=Fa
         at = theta if hessian is None or refresh is True else estimators.hapg_point(state, theta, key)
         hvp = None if hessian is None else (lambda v, at=at: {"w": hessian(at) @ v["w"]})
         G, state = estimator.update(grad(theta), state, theta, grad_fn=grad, weighted_grad_fn=grad, hvp_fn=hvp,
-                                    key=key, refresh=refresh)
+                                    refresh=refresh)
         out.append(G["w"])
     return np.stack(out)
 
@@ -87,8 +87,7 @@ def test_estimators_chain_with_optax_and_jit():
         @jax.jit
         def step(theta, state, tx=tx):
             updates, state = tx.update(exact_grad(theta), state, theta, grad_fn=exact_grad,
-                                       weighted_grad_fn=exact_grad, hvp_fn=lambda v: v, key=jax.random.key(0),
-                                       refresh=False)
+                                       weighted_grad_fn=exact_grad, hvp_fn=lambda v: v, refresh=False)
             return optax.apply_updates(theta, updates), state
 
         state = tx.init(theta)

@@ -1,7 +1,7 @@
 """Policy-gradient estimators of mirror policy optimization (MPO), as optax transformations.
 
 Every estimator is an ``optax.GradientTransformationExtraArgs``:
-``update(g, state, params, *, grad_fn, weighted_grad_fn, hvp_fn, key, refresh)`` where
+``update(g, state, params, *, grad_fn, weighted_grad_fn, hvp_fn, refresh)`` where
 
 - ``g`` is the batch-mean loss gradient -1/N sum_j g(tau_j | theta_t) at the
   current ``params`` (shaped like params);
@@ -14,7 +14,6 @@ Every estimator is an ``optax.GradientTransformationExtraArgs``:
 - ``hvp_fn(v)`` is the Hessian-vector product of the loss estimated on the
   batch at its sampling point theta_s,
   -1/N sum_j [g(tau_j|theta_s) <grad log p(tau_j|theta_s), v> + grad g(tau_j|theta_s) v] (HAPG);
-- ``key`` is a fresh PRNG key of the iteration (HAPG's point on the segment);
 - ``refresh`` marks the big batch that opens an epoch of Algorithm 2
   (line 3-4): a Python bool, or a traced one for PAGE-PG's coin.
 

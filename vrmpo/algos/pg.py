@@ -154,7 +154,7 @@ def _epoch(static: Static, env, policy, exact_objective, transforms, hp: HParams
         grad_fn, weighted_grad_fn, hvp_fn = gradient_fns(policy, traj, weights, theta_s)
         estimate, estimator_state = estimator.update(grad_fn(params), opt_state[0], params, grad_fn=grad_fn,
                                                      weighted_grad_fn=weighted_grad_fn, hvp_fn=hvp_fn,
-                                                     key=point_key, refresh=refresh)
+                                                     refresh=refresh)
         updates, step_state = step.update(estimate, opt_state[1], params)
         opt_state = (estimator_state, step_state)
         returns = jnp.sum(traj.rewards, axis=1)
