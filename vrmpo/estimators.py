@@ -71,9 +71,35 @@ def running_mean() -> optax.GradientTransformationExtraArgs:
     return optax.GradientTransformationExtraArgs(init, update)
 
 
-class RecursiveState(NamedTuple):
-    estimate: optax.Updates  # like params: G_{k,t-1}
-    prev_params: optax.Params  # like params: theta_{k,t-1}
+class RecursionState(NamedTuple):
+    estimate: optax.Updates  # like params: G_{t-1}
+    prev_params: optax.Params  # like params: theta_{t-1}
+    count: jax.Array  # [] iterations so far
+
+
+def _recursion(correction: Callable, first_only: bool = False) -> optax.GradientTransformationExtraArgs:
+    """The recursive estimators: G = g on ``refresh`` (with ``first_only``: only on the run's first
+    iteration), else G = ``correction(state, g, params, **extras)``. ``refresh`` may be traced (PAGE-PG)."""
+
+    def init(params):
+        return RecursionState(jax.tree.map(jnp.zeros_like, params), params, jnp.zeros([], jnp.int32))
+
+    def update(updates, state, params=None, *, refresh=False, **extra):
+        fresh = state.count == 0 if first_only else refresh
+        if fresh is True:
+            estimate = updates
+        else:
+            estimate = _where(fresh, updates, correction(state, updates, params, **extra))
+        return estimate, RecursionState(estimate, params, state.count + 1)
+
+    return optax.GradientTransformationExtraArgs(init, update)
+
+
+def _where(flag, a, b):
+    """a where the (possibly traced) bool ``flag``, else b, leaf by leaf."""
+    if flag is False:
+        return b
+    return jax.tree.map(lambda x, y: jnp.where(flag, x, y), a, b)
 
 
 def recursive() -> optax.GradientTransformationExtraArgs:
@@ -84,21 +110,8 @@ def recursive() -> optax.GradientTransformationExtraArgs:
     G_{k,t} = G_{k,t-1} + grad_fn(theta_{k,t}) - grad_fn(theta_{k,t-1}),
     both gradients taken on those same trajectories (eq. 25).
     """
-
-    def init(params):
-        return RecursiveState(jax.tree.map(jnp.zeros_like, params), params)
-
-    def update(updates, state, params=None, *, grad_fn: Callable | None = None,
-               refresh: bool = False, **extra):
-        del extra
-        if refresh:
-            estimate = updates
-        else:
-            previous = grad_fn(state.prev_params)
-            estimate = jax.tree.map(lambda G, g, h: G + g - h, state.estimate, updates, previous)
-        return estimate, RecursiveState(estimate, params)
-
-    return optax.GradientTransformationExtraArgs(init, update)
+    return _recursion(lambda state, g, params, *, grad_fn, **_: jax.tree.map(
+        lambda G, a, b: G + a - b, state.estimate, g, grad_fn(state.prev_params)))
 
 
 class SnapshotState(NamedTuple):
@@ -121,10 +134,9 @@ def svrpg() -> optax.GradientTransformationExtraArgs:
     def update(updates, state, params=None, *, weighted_grad_fn: Callable | None = None, refresh=False,
                **extra):
         del extra
-        if refresh is True:
+        if refresh:
             return updates, SnapshotState(params, updates)
-        estimate = jax.tree.map(lambda m, g, h: m + g - h, state.mean, updates, weighted_grad_fn(state.snapshot))
-        return _where(refresh, updates, estimate), _where(refresh, SnapshotState(params, updates), state)
+        return jax.tree.map(lambda m, g, h: m + g - h, state.mean, updates, weighted_grad_fn(state.snapshot)), state
 
     return optax.GradientTransformationExtraArgs(init, update)
 
@@ -136,8 +148,8 @@ def srvr_pg() -> optax.GradientTransformationExtraArgs:
     G_t = G_{t-1} + g(theta_t) - 1/N2 sum_j w(tau_j | theta_{t-1}) g(tau_j | theta_{t-1}),
     w(tau | theta_{t-1}) = p(tau | theta_{t-1}) / p(tau | theta_t). VRMPO's ``recursive`` is this without w.
     """
-    return _recursion(lambda state, updates, weighted_grad_fn: jax.tree.map(
-        lambda G, g, h: G + g - h, state.estimate, updates, weighted_grad_fn(state.prev_params)))
+    return _recursion(lambda state, g, params, *, weighted_grad_fn, **_: jax.tree.map(
+        lambda G, a, b: G + a - b, state.estimate, g, weighted_grad_fn(state.prev_params)))
 
 
 def storm_pg(beta: float) -> optax.GradientTransformationExtraArgs:
@@ -149,12 +161,11 @@ def storm_pg(beta: float) -> optax.GradientTransformationExtraArgs:
     beta = 1 is REINFORCE/VPG, beta = 0 is SRVR-PG's recursion.
     """
 
-    def step(state, updates, weighted_grad_fn):
+    def correction(state, g, params, *, weighted_grad_fn, **_):
         previous = weighted_grad_fn(state.prev_params)
-        return jax.tree.map(lambda G, g, h: beta * g + (1.0 - beta) * (G + g - h), state.estimate, updates,
-                            previous)
+        return jax.tree.map(lambda G, a, b: beta * a + (1.0 - beta) * (G + a - b), state.estimate, g, previous)
 
-    return _recursion(step, first_only=True)
+    return _recursion(correction, first_only=True)
 
 
 def page_pg() -> optax.GradientTransformationExtraArgs:
@@ -168,12 +179,7 @@ def page_pg() -> optax.GradientTransformationExtraArgs:
     return srvr_pg()
 
 
-class HessianState(NamedTuple):
-    estimate: optax.Updates  # like params: G_{t-1}
-    prev_params: optax.Params  # like params: theta_{t-1}
-
-
-def hapg_point(state: HessianState, params, key: jax.Array):
+def hapg_point(state: RecursionState, params, key: jax.Array):
     """HAPG's sampling point theta_a = a theta_t + (1 - a) theta_{t-1}, a ~ U(0, 1) from ``key``."""
     a = jax.random.uniform(key)
     return jax.tree.map(lambda x, y: a * x + (1.0 - a) * y, params, state.prev_params)
@@ -188,52 +194,8 @@ def hapg() -> optax.GradientTransformationExtraArgs:
     (``hvp_fn``: a JAX forward-over-reverse Hessian-vector product), unbiased for
     grad J(theta_t) - grad J(theta_{t-1}) since that is the integral of the Hessian over the segment.
     """
-
-    def init(params):
-        return HessianState(jax.tree.map(jnp.zeros_like, params), params)
-
-    def update(updates, state, params=None, *, hvp_fn: Callable | None = None, refresh=False, **extra):
-        del extra
-        if refresh is True:
-            return updates, HessianState(updates, params)
-        step = jax.tree.map(jnp.subtract, params, state.prev_params)
-        estimate = jax.tree.map(jnp.add, state.estimate, hvp_fn(step))
-        estimate = _where(refresh, updates, estimate)
-        return estimate, HessianState(estimate, params)
-
-    return optax.GradientTransformationExtraArgs(init, update)
-
-
-class RecursionState(NamedTuple):
-    estimate: optax.Updates  # like params: G_{t-1}
-    prev_params: optax.Params  # like params: theta_{t-1}
-    count: jax.Array  # [] iterations so far
-
-
-def _recursion(step: Callable, first_only: bool = False) -> optax.GradientTransformationExtraArgs:
-    """G = g on ``refresh`` (with ``first_only``: only on the run's first iteration), else ``step``."""
-
-    def init(params):
-        return RecursionState(jax.tree.map(jnp.zeros_like, params), params, jnp.zeros([], jnp.int32))
-
-    def update(updates, state, params=None, *, weighted_grad_fn: Callable | None = None, refresh=False,
-               **extra):
-        del extra
-        fresh = state.count == 0 if first_only else refresh
-        if fresh is True:
-            estimate = updates
-        else:
-            estimate = _where(fresh, updates, step(state, updates, weighted_grad_fn))
-        return estimate, RecursionState(estimate, params, state.count + 1)
-
-    return optax.GradientTransformationExtraArgs(init, update)
-
-
-def _where(flag, a, b):
-    """a where the (possibly traced) bool ``flag``, else b, leaf by leaf."""
-    if flag is True or flag is False:
-        return a if flag else b
-    return jax.tree.map(lambda x, y: jnp.where(flag, x, y), a, b)
+    return _recursion(lambda state, g, params, *, hvp_fn, **_: jax.tree.map(
+        jnp.add, state.estimate, hvp_fn(jax.tree.map(jnp.subtract, params, state.prev_params))))
 
 
 @dataclass(frozen=True)
