@@ -14,7 +14,7 @@ SIZES = {"hopper": (11, 3), "walker2d": (17, 6), "halfcheetah": (17, 6), "reache
          "inverted_pendulum": (4, 1), "inverted_double_pendulum": (8, 1)}
 
 
-make = functools.cache(envs.make)  # building a brax MJX env takes 10-30 s on the CPU
+make = functools.cache(envs.make)  # brax builds each MJX model anew (~1 s)
 pytestmark = pytest.mark.xdist_group("mjx")  # one pytest-xdist worker, so the cache is built once
 
 

@@ -29,7 +29,9 @@ class BraxEnv:
         if backend not in BACKENDS:
             raise ValueError(f"env.backend={backend!r} is unknown; choose from {', '.join(BACKENDS)}")
         self._env = brax_envs.get_environment(brax_name, backend=backend)
-        self.obs_size = int(self._env.observation_size)
+        # brax's observation_size runs reset op by op (~1000 small compiles, 10-45 s on the CPU); the
+        # abstract shape needs none
+        self.obs_size = int(jax.eval_shape(self._env.reset, jax.random.key(0)).obs.shape[-1])
         self.action_size = int(self._env.action_size)
 
     def reset(self, key: jax.Array):
