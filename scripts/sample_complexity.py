@@ -106,13 +106,15 @@ def schedule(kind: str, r: float, n: int, n1: int, n2: int) -> list[str]:
     return [f"algo.big_batch={big}", f"algo.batch={small}", f"algo.inner_steps={small}", *coin]
 
 
-def first_hits(frame: pd.DataFrame, eps: float) -> pd.Series:
-    """Per (seed, lr): the trajectories consumed before the first row with grad_norm_exact <= eps (NaN: never)."""
+def first_hits(frame: pd.DataFrame, eps: float, column: str | None = None) -> pd.Series:
+    """Per (seed, lr): the trajectories consumed before the first row with grad_norm_exact <= eps (NaN: never),
+    or that row's ``column``."""
     out = {}
     for key, run in frame.sort_values("iteration").groupby(["lr", "seed"]):
         before = np.concatenate([[0], run.trajectories.to_numpy()[:-1]])
+        values = before if column is None else run[column].to_numpy()
         hit = np.flatnonzero(run.grad_norm_exact.to_numpy() <= eps)
-        out[key] = float(before[hit[0]]) if hit.size else np.nan
+        out[key] = float(values[hit[0]]) if hit.size else np.nan
     return pd.Series(out, name="n").rename_axis(["lr", "seed"])
 
 
@@ -216,8 +218,10 @@ def main(argv=None) -> None:
             frame = run_one(path, overrides)
             for j, e in enumerate(eps):
                 if tag == "all" or j == k:
-                    for (_, seed), n in first_hits(frame, e).items():
-                        rows.append({"estimator": name, "eps": e, "seed": seed, "n": n, "cap": cap[j]})
+                    values = first_hits(frame, e, "value_exact")
+                    for (lr_, seed), n in first_hits(frame, e).items():
+                        rows.append({"estimator": name, "eps": e, "seed": seed, "n": n, "cap": cap[j],
+                                     "value_at_hit": values[(lr_, seed)]})
             if tag == "all" or k == ref:
                 curves[name] = frame[frame.trajectories <= cap[ref]]
     if not rows:
@@ -239,7 +243,8 @@ def _write(args, hits, chosen, curves, eps, ref, cap, lrs, base, seconds) -> Non
         table.append({"estimator": name, "theory": source, "theory_exponent": theory, **f,
                       "n_ref_median": med, "n_ref_q1": q1, "n_ref_q3": q3, "reached": reached,
                       "error_ref_median": float(np.nanmedian(curves[name].estimate_error)) if name in curves
-                      else np.nan, "lr": chosen[name][0]})
+                      else np.nan, "value_ref_median": group[group.eps == eps[ref]].value_at_hit.median(),
+                      "lr": chosen[name][0]})
     table = pd.DataFrame(table)
     out = args.out
     write_csv(hits, out / "hits.csv")
@@ -250,14 +255,15 @@ def _write(args, hits, chosen, curves, eps, ref, cap, lrs, base, seconds) -> Non
 
     md = [(f"| estimator | theory | fitted exponent of 1/eps [95% CI] | eps fitted | N at eps = {eps[ref]:g}: "
           f"median [IQR] | seeds reaching eps = {' '.join(f'{e:g}' for e in sorted(eps))} | "
-          "median \\|G - grad J\\|^2 at eps_ref | lr |"),
-          "|---|---|---|---|---|---|---|---|"]
+          "median \\|G - grad J\\|^2 at eps_ref | J(theta) at the eps_ref hit: median | lr |"),
+          "|---|---|---|---|---|---|---|---|---|"]
     tex = [r"\begin{tabular}{llrrr}", r"\toprule",
            rf"estimator & theory & fitted exponent & 95\% CI & $N(\epsilon={eps[ref]:g})$ \\", r"\midrule"]
     for r in table.itertuples():
         md.append(f"| {r.estimator} | {r.theory} | {num(r.slope, '{:.2f}')} [{num(r.lo, '{:.2f}')}, "
                   f"{num(r.hi, '{:.2f}')}] | {r.eps_fitted}/{len(eps)} | {num(r.n_ref_median)} [{num(r.n_ref_q1)}, "
-                  f"{num(r.n_ref_q3)}] | {r.reached} (of {args.seeds}) | {num(r.error_ref_median, '{:.1f}')} | {r.lr:g} |")
+                  f"{num(r.n_ref_q3)}] | {r.reached} (of {args.seeds}) | {num(r.error_ref_median, '{:.3g}')} | "
+                  f"{num(r.value_ref_median, '{:.2f}')} | {r.lr:g} |")
         tex.append(f"{r.estimator.replace('_', chr(92) + '_')} & ${r.theory_exponent:.2f}$ & {num(r.slope, '{:.2f}')} "
                    f"& [{num(r.lo, '{:.2f}')}, {num(r.hi, '{:.2f}')}] & {num(r.n_ref_median)} \\\\")
     tex += [r"\bottomrule", r"\end{tabular}", ""]
