@@ -55,10 +55,11 @@ import matplotlib
 import numpy as np
 import pandas as pd
 from hydra import compose, initialize_config_dir
+from hydra.errors import HydraException
 
 from vrmpo import report, train
-from vrmpo.cli import _conf_dir
-from vrmpo.config import from_hydra
+from vrmpo.cli import _conf_dir, one_line
+from vrmpo.config import ConfigError, from_hydra
 from vrmpo.results import METRICS_FILE, write_csv
 
 matplotlib.use("Agg")
@@ -135,9 +136,12 @@ def run_one(out: Path, overrides: list[str]) -> pd.DataFrame:
         print(f"{out.name}: kept", flush=True)
         return pd.read_csv(out / METRICS_FILE)
     start = time.perf_counter()
-    with initialize_config_dir(config_dir=_conf_dir(), version_base="1.3"):
-        cfg = compose("config", overrides=overrides)
-    frame = train.run(from_hydra(cfg), out, echo=lambda line: print(f"{out.name}: {line}", flush=True)
+    try:
+        with initialize_config_dir(config_dir=_conf_dir(), version_base="1.3"):
+            run = from_hydra(compose("config", overrides=overrides))
+    except (ConfigError, HydraException) as error:
+        sys.exit(f"sample_complexity.py: error: {out.name}: {one_line(error)}")
+    frame = train.run(run, out, echo=lambda line: print(f"{out.name}: {line}", flush=True)
                       if not line.startswith("  ") else None)
     write_text(out / "seconds.txt", f"{time.perf_counter() - start:.1f}\n")  # compile and run
     write_text(made, shlex.join(overrides) + "\n")

@@ -77,3 +77,12 @@ def test_a_run_that_blows_up_or_goes_non_finite_is_unstable():
     assert sc.stays_stable(frame)
     assert not sc.stays_stable(frame.assign(grad_norm_exact=[0.5, 2.0, 21.0, 2.0, 1.5, 0.2]))
     assert not sc.stays_stable(frame.assign(grad_norm_exact=[np.nan, 2.0, 1.0, 2.0, 1.5, 0.2]))
+
+
+def test_a_bad_setting_is_one_line_naming_it(tmp_path):
+    cmd = [sys.executable, str(SCRIPTS / "sample_complexity.py"), "--estimators", "reinforce", "--lrs", "-0.1",
+           "--out", str(tmp_path / "bad")]
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=300, check=False)
+    assert res.returncode == 1 and "Traceback" not in res.stderr
+    assert res.stderr.strip() == "sample_complexity.py: error: reinforce_tune: sweep.lr[0] must be > 0.0, got -0.1"
+    assert not (tmp_path / "bad" / "runs" / "reinforce_tune" / "metrics.csv").exists()
