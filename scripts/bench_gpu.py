@@ -46,6 +46,7 @@ from vrmpo import envs
 from vrmpo.algos.forms import EPOCH_FORMS
 from vrmpo.cli import _conf_dir
 from vrmpo.config import from_hydra
+from vrmpo.results import write_text
 from vrmpo.train import make_grid
 
 PARTS = ("raw", "ours", "brax_ppo", "brax_sac")
@@ -182,7 +183,7 @@ def main() -> None:
         with stream.open("a") as f:
             f.write(json.dumps(row) + "\n")
         print(json.dumps(row), flush=True)
-        bench_ppo_peer.write_atomic(args.out / "bench.md", markdown(rows, args))
+        write_text(args.out / "bench.md", markdown(rows, args))
 
     start = time.perf_counter()
     env = envs.make(args.env)

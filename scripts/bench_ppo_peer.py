@@ -62,7 +62,6 @@ import platform
 import re
 import shlex
 import sys
-import tempfile
 import time
 import warnings
 from pathlib import Path
@@ -71,6 +70,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pandas as pd
+
+from vrmpo.results import write_text
 
 ENV = "inverted_pendulum"
 EPISODE_LENGTH = 1000
@@ -229,19 +230,6 @@ def cpu_name() -> str:
     return platform.processor() or platform.machine()
 
 
-def write_atomic(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -282,9 +270,9 @@ def main() -> None:
     returns = pd.DataFrame(rows)
     table = summarise(returns, timings)
     text = markdown(table, args, evals, updates, budget)
-    write_atomic(args.out / "returns.csv", returns.to_csv(index=False, float_format="%.7g"))
-    write_atomic(args.out / "summary.md", text)
-    write_atomic(args.out / "summary.json", json.dumps(
+    write_text(args.out / "returns.csv", returns.to_csv(index=False, float_format="%.7g"))
+    write_text(args.out / "summary.md", text)
+    write_text(args.out / "summary.json", json.dumps(
         {"command": shlex.join(["python", *sys.argv]), "settings": vars(args) | {"out": str(args.out)},
          "budget": budget, "evals": evals, "updates_per_eval": updates,
          "machine": {"processor": cpu_name(), "cpus": os.cpu_count(), "jax": jax.__version__,

@@ -57,10 +57,10 @@ import pandas as pd
 from hydra import compose, initialize_config_dir
 from hydra.errors import HydraException
 
-from vrmpo import report, train
+from vrmpo import train
 from vrmpo.cli import _conf_dir, one_line
 from vrmpo.config import ConfigError, from_hydra
-from vrmpo.results import METRICS_FILE, write_csv
+from vrmpo.results import METRICS_FILE, write_csv, write_text
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
@@ -146,11 +146,6 @@ def run_one(out: Path, overrides: list[str]) -> pd.DataFrame:
     write_text(out / "seconds.txt", f"{time.perf_counter() - start:.1f}\n")  # compile and run
     write_text(made, shlex.join(overrides) + "\n")
     return frame
-
-
-def write_text(path: Path, text: str) -> None:
-    with report._atomic(path) as tmp:
-        tmp.write_text(text)
 
 
 def fit(hits: pd.DataFrame, boot: int, rng: np.random.Generator) -> dict:

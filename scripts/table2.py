@@ -41,7 +41,7 @@ from hydra.errors import HydraException
 from vrmpo import report, train
 from vrmpo.cli import _conf_dir, one_line
 from vrmpo.config import ConfigError, from_hydra
-from vrmpo.results import METRICS_FILE, read_runs
+from vrmpo.results import METRICS_FILE, read_runs, write_text
 
 ALGOS = ("vrmpo", "td3", "ddpg", "ppo", "trpo")  # Table 2's columns
 ENVS = ("walker2d", "halfcheetah", "reacher", "hopper", "inverted_double_pendulum", "inverted_pendulum")
@@ -196,12 +196,6 @@ def ranking(peak: pd.DataFrame, algos) -> str:
         lines.append(f"| {env} | {_order(ours)} | {_order(paper) or '-'} | {_rank(ours, 'vrmpo')} | "
                      f"{_rank(paper, 'vrmpo')} |")
     return "\n".join(lines) + "\n"
-
-
-def write_text(path: Path, text: str) -> Path:
-    with report._atomic(path) as tmp:
-        tmp.write_text(text)
-    return path
 
 
 def main(argv=None) -> None:

@@ -40,3 +40,12 @@ def test_read_runs_concatenates_every_csv(tmp_path):
     assert sorted(results.read_runs(tmp_path).seed) == [0, 1, 2]
     with pytest.raises(FileNotFoundError):
         results.read_runs(tmp_path / "none")
+
+
+def test_write_text_replaces_the_file_whole_and_leaves_no_temporary(tmp_path):
+    import os
+
+    path = results.write_text(tmp_path / "sub" / "table.md", "old\n")
+    assert results.write_text(path, "new\n") == path and path.read_text() == "new\n"
+    assert os.stat(path).st_mode & 0o777 == 0o644  # readable by all, unlike mkstemp's 0600
+    assert [p.name for p in path.parent.iterdir()] == ["table.md"]

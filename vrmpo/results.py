@@ -59,6 +59,22 @@ def _with_constants(columns: dict[str, np.ndarray], constants: dict[str, object]
     return frame
 
 
+def write_text(path: str | os.PathLike, text: str) -> Path:
+    """Writes ``text`` to ``path`` atomically (a temporary file beside it, then a rename), readable by all."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
 def write_csv(frame: pd.DataFrame, path: str | os.PathLike) -> Path:
     """Writes ``frame`` to ``path`` atomically: a temporary file beside it, then a rename."""
     path = Path(path)
