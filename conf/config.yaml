@@ -13,6 +13,10 @@ diagnostics: false  # per iteration: exact ||grad J||, the Bregman gradient mapp
 budget:
   trajectories: 2000   # trajectory form: sampled trajectories per run; epochs = budget // trajectories per epoch
   env_steps: 1000000   # actor-critic form (Algorithm 3): env steps per run; epochs = budget // algo.epoch_steps
+resume: false    # true: skip if this exact config's result is complete under the run (or sweep) dir, else go on from its checkpoint
+checkpoint:
+  chunks: 20     # the run is cut into this many compiled chunks (at most one per epoch); a progress line after each
+  every: 5       # save the whole training state every this many chunks (0: never); deleted once metrics.csv is written
 sweep:           # in-process sweeps, all in one compile; null = the single algo value
   p: null        # e.g. sweep.p=[1.5,2,3] (needs algo/mirror=lp)
   lr: null       # e.g. sweep.lr=[0.001,0.01]

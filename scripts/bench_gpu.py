@@ -74,10 +74,10 @@ def ours(args, env, algo: str, seeds: int) -> dict:
     with initialize_config_dir(config_dir=_conf_dir(), version_base="1.3"):
         run = from_hydra(compose("config", overrides=overrides))
     static = run.static()
-    _, train_grid = EPOCH_FORMS[run.algo.form].make_train(static, env)
+    program = EPOCH_FORMS[run.algo.form].make_train(static, env)
     grid = make_grid(run)
     start = time.perf_counter()
-    compiled = jax.jit(train_grid).lower(grid.keys(), grid.hparams()).compile()
+    compiled = jax.jit(program.train_grid).lower(grid.keys(), grid.hparams()).compile()
     compile_s = time.perf_counter() - start
     start = time.perf_counter()
     jax.block_until_ready(compiled(grid.keys(), grid.hparams()))

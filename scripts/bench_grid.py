@@ -29,11 +29,11 @@ def config(env, algo, trajectories, *overrides):
 
 
 def timed_run(run):
-    """(compile seconds, run seconds) of the run's grid as vrmpo-train runs it (``train_grid``)."""
-    _, train_grid, _ = train.build(run)
+    """(compile seconds, run seconds) of the run's grid as vrmpo-train runs it (``Program.train_grid``, in one chunk)."""
+    program, _ = train.build(run)
     grid = train.make_grid(run)
     t0 = time.perf_counter()
-    compiled = jax.jit(train_grid).lower(grid.keys(), grid.hparams()).compile()
+    compiled = jax.jit(program.train_grid).lower(grid.keys(), grid.hparams()).compile()
     t1 = time.perf_counter()
     jax.block_until_ready(compiled(grid.keys(), grid.hparams()))
     return t1 - t0, time.perf_counter() - t1

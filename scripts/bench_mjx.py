@@ -53,10 +53,10 @@ def train_steps_per_second(env_name: str, num_envs: int, iterations: int, seeds:
                  "algo.eval_episodes=1"]
     with initialize_config_dir(config_dir=_conf_dir(), version_base="1.3"):
         run = from_hydra(compose("config", overrides=overrides))
-    _, train_grid, static = train.build(run)
+    program, static = train.build(run)
     grid = train.make_grid(run)
     start = time.perf_counter()
-    compiled = jax.jit(train_grid).lower(grid.keys(), grid.hparams()).compile()
+    compiled = jax.jit(program.train_grid).lower(grid.keys(), grid.hparams()).compile()
     compile_s = time.perf_counter() - start
     start = time.perf_counter()
     jax.block_until_ready(compiled(grid.keys(), grid.hparams()))

@@ -10,10 +10,10 @@ after a warm-up call:
   N envs x H steps per iteration, every step counted;
 - rollout: ``vrmpo.rollout.rollout`` (env + the policy's forward pass, no
   gradient), counting the real steps of the sampled episodes;
-- train: one MPO / VRMPO / REINFORCE update per iteration (``train_grid`` with
-  one member, as vrmpo-train runs it), counting the same real steps; with
-  and without the progress callback (about 20 host calls per run), whose cost
-  is the difference.
+- train: one MPO / VRMPO / REINFORCE update per iteration (``Program.train_grid``
+  with one member, in one chunk), counting the same real steps; and the same in
+  ``checkpoint.chunks`` = 20 chunks with the metrics fetched after each, as
+  vrmpo-train runs it, whose cost is the difference.
 
 The rollout and training use the initial policy throughout (lr = 1e-12), so
 both see the same episode-length distribution; the ratio train / rollout is
@@ -115,17 +115,25 @@ def main():
                         ("vrmpo", [f"algo.big_batch={n}", f"algo.batch={n}", "algo.inner_steps=4"])]:
         run = config(f"env={args.env}", f"algo={algo}", "num_seeds=1", "algo.lr=1e-12",
                      f"budget.trajectories={n * iters}", *shape)
-        _, train_grid, _ = train.build(run)
+        program, _ = train.build(run)
         grid = train.make_grid(run)
-        seconds, metrics = best_time(jax.jit(train_grid), grid.keys(), grid.hparams(), repeats=args.repeats)
+        seconds, metrics = best_time(jax.jit(program.train_grid), grid.keys(), grid.hparams(), repeats=args.repeats)
         steps = float(np.sum(metrics["steps"]))
         rate = steps / seconds
-        calls = []
-        with_progress = jax.jit(partial(train_grid, progress=calls.append))
-        progress_s, _ = best_time(with_progress, grid.keys(), grid.hparams(), repeats=args.repeats)
+        length, count = train.chunking(program.epochs, run.chunks)
+        init, chunk = jax.jit(program.init), jax.jit(partial(program.chunk, length))
+
+        def chunked(keys, hp, init=init, chunk=chunk, count=count):
+            state = init(keys, hp)
+            for _ in range(count):
+                state, metrics = chunk(state, hp)
+                jax.device_get(metrics)  # as vrmpo-train fetches each chunk's metrics for its progress line
+            return state
+
+        chunked_s, _ = best_time(chunked, grid.keys(), grid.hparams(), repeats=args.repeats)
         print(f"train {algo:9s}: {rate:,.0f} steps/s = {rate / roll:.2f} x rollout, {rate / raw:.2f} x raw "
-              f"({seconds:.2f}s for {steps:,.0f} steps); with progress ({len(calls) // (args.repeats + 1)} "
-              f"calls) {progress_s:.2f}s = {100 * (progress_s / seconds - 1):+.1f}%")
+              f"({seconds:.2f}s for {steps:,.0f} steps); in {count} chunks {chunked_s:.2f}s = "
+              f"{100 * (chunked_s / seconds - 1):+.1f}%")
 
 
 if __name__ == "__main__":

@@ -1,3 +1,17 @@
+"""Shared fixtures. The whole session (every xdist worker and the CLI subprocesses) shares one JAX
+compilation cache, so a program compiled by one test is loaded, not recompiled, by the next."""
+
+import atexit
+import os
+import shutil
+import tempfile
+
+if "JAX_COMPILATION_CACHE_DIR" not in os.environ:  # the controller; its workers inherit the variables
+    _cache = tempfile.mkdtemp(prefix="vrmpo-test-jax-cache-")
+    atexit.register(shutil.rmtree, _cache, ignore_errors=True)
+    os.environ.update(JAX_COMPILATION_CACHE_DIR=_cache, JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0",
+                      JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES="0")
+
 import pytest
 from hydra import compose, initialize_config_dir
 

@@ -142,7 +142,7 @@ def test_off_policy_loop_calls_learn_updates_times_per_iteration_after_the_warm_
     agent = off_policy.Agent(lambda key: jnp.int32(0), lambda learner, obs, key: jnp.zeros((obs.shape[0], 1)),
                              lambda learner, obs: jnp.zeros((obs.shape[0], 1)), count)
     static = _td3_static(num_envs=2, start_steps=4, updates=updates, epochs=2, iterations=5)
-    train, _ = off_policy.make_train(static, env, agent)
+    train = off_policy.make_train(static, env, agent).train
     metrics = jax.jit(train)(jax.random.key(0), HParams(jnp.float32(1e-3), jnp.float32(jnp.nan), jnp.float32(0.99)))
     # 2 warm-up iterations, then 3 + 5 iterations of `updates` calls each: counts 0 .. 3u-1, then 3u .. 8u-1
     np.testing.assert_allclose(metrics["critic_loss"], [(3 * updates - 1) / 2, (11 * updates - 1) / 2])
@@ -162,9 +162,9 @@ BAD_CONFIGS = [
      "algo.epoch_steps=2000 must be a multiple of algo.num_envs * algo.rollout_steps=300"),
     (["env=cartpole", "algo=ppo", "algo.normalize_observations=3"], "must be true or false, got 3"),
     (["env=cartpole", "algo=ppo", "algo.update.name=sgd"], "algo.update.name='sgd' is unknown; choose from ppo, trpo"),
-    (["env=cartpole", "algo=trpo", "algo.update.backtrack_coeff=1"], "algo.update.backtrack_coeff must be < 1.0"),
-    (["env=pendulum", "algo=td3", "algo.critics=3"], "algo.critics must be <= 2"),
-    (["env=pendulum", "algo=ddpg", "algo.tau=0"], "algo.tau must be > 0.0"),
+    (["env=cartpole", "algo=trpo", "algo.update.backtrack_coeff=1"], "algo.update.backtrack_coeff must be in (0.0, 1.0), got 1.0"),
+    (["env=pendulum", "algo=td3", "algo.critics=3"], "algo.critics must be in [1, 2], got 3"),
+    (["env=pendulum", "algo=ddpg", "algo.tau=0"], "algo.tau must be in (0.0, 1.0], got 0.0"),
     (["env=pendulum", "algo=td3", "algo.updates=0"], "algo.updates must be >= 1"),
 ]
 
@@ -178,9 +178,9 @@ def test_bad_baseline_config_is_one_clear_error(overrides, message, run_config):
 
 def _run_twice(run):
     """The compiled grid run twice from the same keys: metrics [G, K] and whether both runs are identical."""
-    _, train_grid, _ = train.build(run)
+    program, _ = train.build(run)
     grid = train.make_grid(run)
-    compiled = jax.jit(train_grid).lower(grid.keys(), grid.hparams()).compile()
+    compiled = jax.jit(program.train_grid).lower(grid.keys(), grid.hparams()).compile()
     first = jax.device_get(compiled(grid.keys(), grid.hparams()))
     second = jax.device_get(compiled(grid.keys(), grid.hparams()))
     identical = all(np.array_equal(first[k], second[k], equal_nan=True) for k in first)

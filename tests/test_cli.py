@@ -57,37 +57,22 @@ def test_help_lists_groups_and_options(tmp_path):
         assert line in res.stdout, line
 
 
-BAD = [
-    (["env=atari"], "env=atari is unknown; choose from acrobot, cartpole, halfcheetah, hopper, inverted_double_pendulum, inverted_pendulum, mountain_car, pendulum, random_mdp, reacher, short_corridor, walker2d"),
-    (["algo=sac"], ("algo=sac is unknown; choose from ddpg, hapg, mpo, page_pg, ppo, reinforce, srvr_pg, storm_pg, "
-                    "svrpg, td3, trpo, vpg, vrmpo, vrmpo_ac, vrmpo_traj")),
-    (["algo=storm_pg", "algo.estimator.beta=1.5"], "algo.estimator.beta must be <= 1.0"),
-    (["env=cartpole", "diagnostics=true"], "diagnostics=true needs a trajectory algorithm on an env with a closed-form J"),
+BAD = [  # more in tests/test_bad_input.py, the bad-input battery
+    (["algo=storm_pg", "algo.estimator.beta=1.5"], "algo.estimator.beta must be in [0.0, 1.0], got 1.5"),
     (["diagnostics=3"], "diagnostics must be true or false, got 3"),
-    (["algo=page_pg", "algo.estimator.refresh_prob=0"], "algo.estimator.refresh_prob must be > 0.0"),
-    (["env=hopper", "algo=mpo"], ("algo=mpo is a trajectory method for discrete actions, but env=hopper has "
-                                 "continuous actions; use algo=vrmpo or algo=vrmpo_ac there")),
-    (["env=cartpole", "algo=vrmpo_ac"], "algo=vrmpo_ac (Algorithm 3) needs continuous actions, but env=cartpole"),
+    (["algo=page_pg", "algo.estimator.refresh_prob=0"], "algo.estimator.refresh_prob must be in (0.0, 1.0], got 0.0"),
     (["env=hopper", "env.backend=physx"], ("env.backend='physx' is unknown; choose from generalized, mjx, "
                                           "positional, spring")),
     (["env=pendulum", "algo.form=tabular"], ("algo.form='tabular' is unknown; choose from actor_critic, auto, "
                                             "deterministic, on_policy, trajectory")),
     (["env=pendulum", "algo.num_envs=3"], "algo.epoch_steps=5000 must be a multiple of algo.num_envs=3"),
     (["env=pendulum", "budget.env_steps=100"], "budget.env_steps=100 is below one epoch of algo.epoch_steps=5000"),
-    (["env=pendulum", "algo.kappa=1"], "algo.kappa must be < 1.0"),
-    (["env=pendulum", "algo.minibatch=0"], "algo.minibatch must be >= 1"),
-    (["env=pendulum", "algo.inner_steps=0"], "algo.inner_steps must be >= 1"),
+    (["env=pendulum", "algo.kappa=1"], "algo.kappa must be in (0.0, 1.0), got 1.0"),
     (["env=pendulum", "algo.actor_loss=ppo"], "algo.actor_loss='ppo' is unknown; choose from likelihood, literal, reparam"),
-    (["algo.mirror.p=1"], "algo.mirror.p must be > 1.0"),
     (["algo.mirror.p=0.5"], "algo.mirror.p must be > 1.0"),
-    (["algo.lr=0"], "algo.lr must be > 0.0"),
     (["algo.lr=-0.1"], "algo.lr must be > 0.0"),
-    (["num_seeds=0"], "num_seeds must be >= 1"),
-    (["algo.mirror.p=abc"], "algo.mirror.p must be a number, got 'abc'"),
     (["sweep.p=[2,1]"], "sweep.p[1] must be > 1.0"),
-    (["algo/mirror=euclidean", "sweep.p=[1.5]"], "sweep.p needs algo/mirror=lp"),
     (["algo.step_size=big"], "algo.step_size='big' is unknown; choose from fixed, normalised"),
-    (["+experiment=figure3"], "experiment=figure3 is unknown; choose from figure2"),
 ]
 
 

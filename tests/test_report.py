@@ -151,6 +151,24 @@ def test_diverged_runs_are_counted_and_left_out():
     assert row(table, p=2.0, lr=F32[0.1]).diverged == 0
 
 
+def test_a_run_with_status_diverged_is_left_out_and_listed_with_where_it_stopped(tmp_path, capsys, figures):
+    """vrmpo-train ends a diverged run's rows early and marks them, while its values stay finite."""
+    stopped = runs(lambda it: 1000.0 * it, iterations=4, seeds={3: 0.0}, p=3.0, lr=F32[0.1])
+    frame = pd.concat([grid_frame().assign(status="ok"), stopped.assign(status="diverged")], ignore_index=True)
+    table = report.summary(frame, final_window=0.2)
+    r, expected = row(table, p=3.0, lr=F32[0.1]), row(report.summary(grid_frame(), final_window=0.2), p=3.0,
+                                                       lr=F32[0.1])
+    assert (r.seeds, r.diverged) == (4, 1) and r.final_mean == pytest.approx(expected.final_mean)
+    gone = report.diverged(frame)
+    assert gone[["p", "lr", "seed", "last_iteration"]].values.tolist() == [[3.0, F32[0.1], 3, 4]]
+    write_csv(frame, tmp_path / "runs" / "metrics.csv")
+    report.main([str(tmp_path / "runs"), "--final-window", "0.2"])
+    assert (tmp_path / "runs" / "report" / "diverged.md").is_file()
+    out = capsys.readouterr().out
+    assert "1 diverged runs (left out above):" in out and out.splitlines()[-1].split() == [
+        "short_corridor", "vrmpo", "3", "0.1", "3", "4"]
+
+
 def test_a_config_whose_every_run_diverged_has_nan_statistics():
     frame = pd.concat([grid_frame(), runs(lambda it: np.full(it.shape, np.nan), algo="mpo")])
     r = row(report.summary(frame), algo="mpo")

@@ -45,8 +45,8 @@ def test_each_peer_preset_runs_and_counts_its_trajectories(algo, run_config, tmp
 
 
 @pytest.mark.parametrize("algo, extra", [("vpg", ()), ("reinforce", ()), ("mpo", ("sweep.p=[1.5,3]",)),
-                                         ("vrmpo", ("sweep.p=[1.5,3]",)), ("hapg", ("sweep.p=[1.5,3]",)),
-                                         ("page_pg", ("sweep.p=[1.5,3]",)),
+                                         ("vrmpo", ("sweep.p=[1.5,3]",)), ("vrmpo_traj", ("sweep.p=[1.5,3]",)),
+                                         *((peer, ("sweep.p=[1.5,3]",)) for peer in PEERS),
                                          ("vrmpo", ("sweep.p=[1.5,3]", "algo.epoch_output=uniform"))])
 def test_lone_seed_equals_its_member_of_the_vmapped_grid(algo, extra, run_config, tmp_path):
     grid = train.run(run_config(f"algo={algo}", "num_seeds=5", "budget.trajectories=120", *extra),
@@ -59,6 +59,31 @@ def test_lone_seed_equals_its_member_of_the_vmapped_grid(algo, extra, run_config
     np.testing.assert_array_equal(member.return_mean, alone.return_mean)
     np.testing.assert_array_equal(member.env_steps, alone.env_steps)
     np.testing.assert_allclose(member.value_exact, alone.value_exact, rtol=1e-5)
+
+
+EPOCH_ALGOS = {  # tiny Pendulum runs of 2 epochs; Algorithm 3's is test_vrmpo_ac.py's
+    "td3": ("algo=td3",),
+    "ddpg": ("algo=ddpg",),
+    "ppo": ("algo=ppo", "algo.rollout_steps=30", "algo.hidden=[16]", "algo.value_minibatches=2",
+            "algo.update.minibatches=2"),
+    "trpo": ("algo=trpo", "algo.rollout_steps=30", "algo.hidden=[16]", "algo.value_minibatches=2"),
+}
+
+
+@pytest.mark.parametrize("algo", EPOCH_ALGOS)
+def test_lone_seed_equals_its_member_of_the_vmapped_grid_for_the_epoch_forms(algo, run_config, tmp_path):
+    base = ("env=pendulum", "budget.env_steps=120", "algo.epoch_steps=60", "algo.num_envs=2",
+            "algo.eval_episodes=2", *(() if algo in ("ppo", "trpo") else (
+                "algo.start_steps=20", "algo.minibatch=16", "algo.memory=500")), *EPOCH_ALGOS[algo])
+    grid = train.run(run_config(*base, "num_seeds=3"), tmp_path / "grid", **QUIET)
+    alone = train.run(run_config(*base, "seed=1", "num_seeds=1"), tmp_path / "alone", **QUIET)
+    member = grid[grid.seed == 1].reset_index(drop=True)
+    assert len(member) == len(alone) == 2 and set(grid.status) == {"ok"}
+    for column in alone:
+        if pd.api.types.is_numeric_dtype(alone[column]):  # equal up to the rounding of batched kernels
+            np.testing.assert_allclose(member[column], alone[column], rtol=1e-4, atol=1e-6, err_msg=column)
+        else:
+            assert member[column].tolist() == alone[column].tolist(), column
 
 
 def test_counts_are_cumulative_samples(run_config, tmp_path):
@@ -78,8 +103,8 @@ def test_sweep_grid_is_one_program(run_config):
                      "budget.trajectories=20")
     grid = train.make_grid(run)
     assert len(grid) == 18
-    fn, _, static = train.build(run)
-    out = jax.jit(jax.vmap(fn))(grid.keys(), grid.hparams())
+    program, static = train.build(run)
+    out = jax.jit(jax.vmap(program.train))(grid.keys(), grid.hparams())
     assert out["return_mean"].shape == (18, static.epochs * static.steps_per_epoch)
     assert sorted(set(zip(grid.p.tolist(), grid.lr.tolist()))) == sorted(
         (p, lr) for p in np.float32([1.5, 2, 3]).tolist() for lr in np.float32([1e-4, 3e-4]).tolist())
@@ -115,23 +140,22 @@ def test_every_algo_runs_on_classic_control(env, algo, run_config, tmp_path):
     assert set(frame.gamma) == {0.99}
 
 
-def test_train_grid_with_progress_equals_vmapped_train(run_config):
+def test_a_run_in_chunks_equals_the_vmapped_lone_runs(run_config, tmp_path):
+    """10 epochs in chunks of 4, 4 and 2 (the last one padded) give the lone runs' rows, one progress line
+    per chunk."""
     run = run_config("env=cartpole", "algo=vrmpo", "num_seeds=2", "sweep.p=[1.5,3]", "budget.trajectories=320",
-                     "env.policy.hidden=[16]")
-    fn, train_grid, static = train.build(run)
+                     "env.policy.hidden=[16]", "checkpoint.chunks=3")
+    lines = []
+    frame = train.run(run, tmp_path, echo=lines.append)
+    program, static = train.build(run)
+    assert static.epochs == 10 and train.chunking(10, 3) == (4, 3)
     grid = train.make_grid(run)
-    reports = []
-    grid_out = jax.jit(lambda k, h: train_grid(k, h, reports.append))(grid.keys(), grid.hparams())
-    alone = jax.jit(jax.vmap(fn))(grid.keys(), grid.hparams())
-    np.testing.assert_array_equal(grid_out["steps"], alone["steps"])
-    np.testing.assert_allclose(grid_out["return_mean"], alone["return_mean"])
-    # One report per epoch below 20 epochs (about 20 above), in order, with cumulative env steps.
-    assert len(reports) == static.epochs == 10
-    epochs = [int(r.epoch) for r in reports]
-    assert epochs == sorted(epochs) and epochs[-1] == static.epochs
-    per_run = np.asarray(grid_out["steps"]).reshape(len(grid), static.epochs, -1).sum(-1).cumsum(-1)
-    for r in reports:
-        np.testing.assert_array_equal(r.env_steps, per_run[:, int(r.epoch) - 1])
+    alone = jax.jit(jax.vmap(program.train))(grid.keys(), grid.hparams())
+    np.testing.assert_array_equal(frame.env_steps, np.cumsum(alone["steps"], axis=1).reshape(-1))
+    np.testing.assert_allclose(frame.return_mean, np.asarray(alone["return_mean"]).reshape(-1))
+    progress = [ln.lstrip() for ln in lines if ln.lstrip().startswith("iteration")]
+    assert [ln.split(" (")[0] for ln in progress] == ["iteration 20/50", "iteration 40/50", "iteration 50/50"]
+    assert f"{int(frame.env_steps.groupby([frame.seed, frame.p]).max().sum()):,}" in progress[-1]
 
 
 def test_progress_lines_are_printed(run_config, tmp_path):

@@ -162,16 +162,16 @@ def test_env_steps_keep_terminated_apart_from_truncated_and_reset(terminates):
 def test_train_grid_equals_lone_runs_and_metrics_are_finite():
     static = _static()
     env = envs.make("pendulum")
-    train_one, train_grid = vrmpo_ac.make_train(static, env)
+    program = vrmpo_ac.make_train(static, env)
     keys = jax.vmap(jax.random.key)(jnp.arange(3))
     hp = HParams(jnp.asarray([0.004, 0.004, 0.01]), jnp.asarray([2.0, 1.5, 3.0]), jnp.full(3, 0.99))
-    grid = jax.jit(train_grid)(keys, hp)
+    grid = jax.jit(program.train_grid)(keys, hp)
     assert set(grid) == {"env_steps", *off_policy.METRICS}
     assert all(v.shape == (3, 2) for v in grid.values())
     np.testing.assert_array_equal(grid["env_steps"], [[60, 120]] * 3)
     for name in ("eval_return_mean", "critic_loss", "q_mean"):
         assert np.isfinite(grid[name]).all(), name
-    alone = jax.jit(train_one)(keys[1], jax.tree.map(lambda x: x[1], hp))
+    alone = jax.jit(program.train)(keys[1], jax.tree.map(lambda x: x[1], hp))
     for name, value in alone.items():
         np.testing.assert_allclose(grid[name][1], value, rtol=1e-4, err_msg=name)
 
@@ -188,7 +188,7 @@ def test_csv_schema_and_budget(run_config, tmp_path):
     frame = train.run(run_config(*TINY, "num_seeds=2", "sweep.p=[1.5,2]"), tmp_path, **QUIET)
     on_disk = pd.read_csv(tmp_path / "metrics.csv")
     assert list(on_disk.columns) == [
-        "env", "backend", "algo", "form", "actor_loss", "mirror", "step_size", "p", "lr", "gamma", "seed",
+        "env", "backend", "algo", "form", "actor_loss", "mirror", "step_size", "p", "lr", "gamma", "seed", "status",
         "epoch", "iteration", "env_steps", "trajectories", *off_policy.METRICS]
     assert len(on_disk) == 2 * 2 * 2
     assert on_disk.form.unique().tolist() == ["actor_critic"] and on_disk.algo.unique().tolist() == ["vrmpo"]

@@ -1,24 +1,31 @@
 """``vrmpo-train``: the Hydra entry point.
 
-User errors (an unknown group option or key, a bad value) end with one line on
-stderr and exit status 2; nothing is trained and no CSV is written.
+User errors (an unknown group option or key, a bad value, an output dir that
+cannot be created or written) end with one line on stderr and exit status 2;
+nothing is trained and no CSV is written. That holds for every launcher: a job
+that fails validation, in this process or in a joblib, Ray or submitit worker,
+hands its one line back to this process, which prints it.
 """
 
 from __future__ import annotations
 
+import importlib
 import logging
 import os
 import re
 import sys
+import tempfile
+import traceback
 from pathlib import Path
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
 from hydra.errors import HydraException
+from hydra.types import RunMode
 from omegaconf import DictConfig
 from omegaconf.errors import OmegaConfBaseException
 
-from vrmpo.launch import share_machine
+from vrmpo.launch import JOBLIB_LAUNCHER, share_machine
 
 
 def _conf_dir() -> str:
@@ -28,28 +35,111 @@ def _conf_dir() -> str:
     return str(installed if installed.is_dir() else here.parent / "conf")
 
 
+_MAIN_PID: int | None = None  # the process main() runs in; jobs elsewhere are workers
+
+
 class _Abort(BaseException):
-    """Carries a ConfigError past Hydra's job wrapper, which reports every Exception at length."""
+    """Carries a ConfigError past Hydra's job wrapper (which reports every Exception at length) when
+    the job runs in main()'s process or a joblib worker (loky re-raises it here), so a multirun stops
+    at its first bad job."""
+
+
+class _JobAbort(Exception):
+    """The same from any other launcher's worker (Ray, submitit), which a BaseException would crash:
+    Hydra keeps it in the job's return, which comes back pickled and is re-raised here."""
+
+
+class _HoldJobLine:
+    """``sys.stderr`` while Hydra runs, holding back the line Hydra writes before it re-raises a
+    failed job's exception in this process (``JobReturn.return_value``). ``main`` drops it for a
+    user error, which is reported in one line, and writes it out before any other error."""
+
+    PREFIX = "Error executing job with overrides: "
+
+    def __init__(self, stream):
+        self.stream, self.held = stream, []
+
+    def write(self, text: str) -> int:
+        if text.startswith(self.PREFIX):
+            self.held.append(text)
+            return len(text)
+        return self.stream.write(text)
+
+    def __getattr__(self, name):
+        return getattr(self.stream, name)
 
 
 @hydra.main(config_path=_conf_dir(), config_name="config", version_base="1.3")
 def _app(cfg: DictConfig) -> None:
     logging.getLogger().setLevel(logging.WARNING)  # Hydra's job logging is INFO; jax and mjx chat there
+    if (problem := _unwritable(HydraConfig.get().runtime.output_dir)) is not None:
+        raise (_Abort if os.getpid() == _MAIN_PID else _JobAbort)(problem)  # fail fast, before any import
     cores = share_machine()  # before JAX starts: gymnax and the envs initialise it on import
     if cores is not None:
         print(f"joblib worker {os.getpid()}: CPU cores {list(cores)}, no GPU preallocation")
-    from vrmpo import train
     from vrmpo.config import ConfigError, from_hydra
 
     try:
         run = from_hydra(cfg)
-        train.run(run, HydraConfig.get().runtime.output_dir)
+        from vrmpo import train  # only now: a bad input is reported without importing the trainer (0.7 s)
+
+        hydra_cfg = HydraConfig.get()
+        multirun = hydra_cfg.mode == RunMode.MULTIRUN  # resume=true looks for results in the whole sweep
+        train.run(run, hydra_cfg.runtime.output_dir, root=hydra_cfg.sweep.dir if multirun else None)
     except ConfigError as error:
-        raise _Abort(str(error)) from None
+        here = os.getpid() == _MAIN_PID or HydraConfig.get().launcher.get("_target_") == JOBLIB_LAUNCHER
+        raise (_Abort if here else _JobAbort)(str(error)) from None
+
+
+def _dir_problem(key: str, error: OSError) -> str:
+    return (f"{key}: cannot create or write {error.filename} ({error.strerror}); "
+            f"it must be a directory you can write")
+
+
+def _unwritable(out_dir: str) -> str | None:
+    """The one-line problem with writing into the job's output dir, or None."""
+    try:
+        tempfile.TemporaryFile(dir=out_dir).close()
+    except OSError as error:
+        error.filename = out_dir
+        multirun = HydraConfig.get().mode == RunMode.MULTIRUN
+        return _dir_problem("hydra.sweep.dir" if multirun else "hydra.run.dir", error)
+    return None
+
+
+def _setup_os_error(error: BaseException) -> str | None:
+    """One line for an OSError that Hydra met making the output dir, its log file or .hydra/ before
+    the job started (mkdir's own error, or the cause of logging's ValueError); None for anything else,
+    an OSError raised in the job included."""
+    os_error = error
+    while os_error is not None and not isinstance(os_error, OSError):
+        os_error = os_error.__cause__
+    if os_error is None or os_error.filename is None:
+        return None
+    frames = [frame for frame, _ in traceback.walk_tb(error.__traceback__)]
+    if any(frame.f_code is _app.__wrapped__.__code__ for frame in frames):
+        return None
+    # Hydra's run_job(job_dir_key=...) makes a job's dir; its multirun launcher makes hydra.sweep.dir first
+    keys = [f.f_locals["job_dir_key"] for f in frames
+            if f.f_code.co_name == "run_job" and "job_dir_key" in f.f_locals]
+    return _dir_problem(keys[-1] if keys else "hydra.sweep.dir", os_error)
+
+
+def _unknown_key(error: BaseException) -> str | None:
+    """'<key> is an unknown key; choose from ...' for an override of a key the config lacks: Hydra's
+    message names the key, and the OmegaConf error under it holds the node with the keys there are."""
+    found = re.match(r"Could not override '([^']+)'", str(error))
+    node = getattr(error.__cause__, "parent_node", None)
+    if not (found and isinstance(node, DictConfig) and "not in struct" in str(error.__cause__)):
+        return None
+    keys = ", ".join(sorted(str(k) for k in node if k != "hydra"))
+    return f"{found.group(1)} is an unknown key; choose from {keys}"
 
 
 def one_line(error: BaseException) -> str:
     """Folds Hydra's and OmegaConf's multi-line messages into one line."""
+    if (unknown := _unknown_key(error)) is not None:
+        return unknown
     text = str(error)
     missing = re.search(r"Could not find '([\w/]+)/([^']+)'", text)
     options = re.search(r"Available options in '[\w/]+':\n((?:\t.*\n?)+)", text)
@@ -62,16 +152,32 @@ def one_line(error: BaseException) -> str:
 
 
 def main() -> None:
+    global _MAIN_PID
+    _MAIN_PID = os.getpid()
     full_error = os.environ.get("HYDRA_FULL_ERROR") == "1"
     os.environ["HYDRA_FULL_ERROR"] = "1"  # let errors reach us instead of Hydra's multi-line report
+    stderr = sys.stderr
+    sys.stderr = hold = _HoldJobLine(stderr)
     try:
         _app()
-    except (_Abort, HydraException, OmegaConfBaseException) as error:
-        if full_error and not isinstance(error, _Abort):
+    except (_Abort, _JobAbort, HydraException, OmegaConfBaseException) as error:
+        if full_error and not isinstance(error, _Abort | _JobAbort):
+            stderr.write("".join(hold.held))
             raise
-        print(f"vrmpo-train: error: {one_line(error)}", file=sys.stderr)
+        print(f"vrmpo-train: error: {one_line(error)}", file=stderr)
         sys.exit(2)
+    except Exception as error:
+        if full_error or (problem := _setup_os_error(error)) is None:
+            stderr.write("".join(hold.held))
+            raise
+        print(f"vrmpo-train: error: {problem}", file=stderr)
+        sys.exit(2)
+    except BaseException:
+        stderr.write("".join(hold.held))
+        raise
+    finally:
+        sys.stderr = stderr
 
 
-if __name__ == "__main__":
-    main()
+if __name__ == "__main__":  # python -m vrmpo.cli: run the importable vrmpo.cli, not this __main__
+    importlib.import_module("vrmpo.cli").main()  # copy, so workers pickle its task by reference

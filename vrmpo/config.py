@@ -6,6 +6,9 @@ what is allowed; nothing here writes back into the Hydra config.
 
 from __future__ import annotations
 
+import hashlib
+import json
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -87,6 +90,10 @@ class RunConfig:
     env_steps: int  # budget per run, actor-critic form
     sweep_p: tuple[float, ...]  # the p values of the grid
     sweep_lr: tuple[float, ...]  # the learning rates of the grid
+    chunks: int  # checkpoint.chunks: compiled pieces of the run
+    checkpoint_every: int  # checkpoint.every: chunks between saves; 0 never
+    resume: bool
+    key: str  # sha256 of the whole composed config but resume and checkpoint.every: what identifies a result
 
     @property
     def seeds(self) -> range:
@@ -124,19 +131,31 @@ def _describe(value) -> str:
 
 def _number(cfg: DictConfig, key: str, kind: type, low=None, high=None, low_open=False,
             high_open=False, value=None):
-    """cfg[key] as ``kind`` (int or float), checked against [low, high] (open ends as flagged)."""
+    """cfg[key] as ``kind`` (int or float; finite), checked against [low, high] (open ends as flagged).
+    Each message names the key, the allowed range and the value."""
     value = OmegaConf.select(cfg, key) if value is None else value
+    allowed = _allowed(low, high, low_open, high_open)
     is_number = isinstance(value, (int, float)) and not isinstance(value, bool)
     if kind is int and not (is_number and float(value).is_integer()):
-        raise ConfigError(f"{key} must be an integer, got {_describe(value)}")
+        raise ConfigError(f"{key} must be an integer{allowed}, got {_describe(value)}")
     if kind is float and not is_number:
-        raise ConfigError(f"{key} must be a number, got {_describe(value)}")
+        raise ConfigError(f"{key} must be a number{allowed}, got {_describe(value)}")
+    if kind is float and not math.isfinite(value):
+        raise ConfigError(f"{key} must be a finite number{allowed}, got {value}")
     value = kind(value)
-    if low is not None and (value < low or (low_open and value == low)):
-        raise ConfigError(f"{key} must be {'>' if low_open else '>='} {low}, got {value}")
-    if high is not None and (value > high or (high_open and value == high)):
-        raise ConfigError(f"{key} must be {'<' if high_open else '<='} {high}, got {value}")
+    if (low is not None and (value < low or (low_open and value == low))) or (
+            high is not None and (value > high or (high_open and value == high))):
+        raise ConfigError(f"{key} must be{allowed}, got {value}")
     return value
+
+
+def _allowed(low, high, low_open, high_open) -> str:
+    """The range for a message: ' >= 1', ' in (0.0, 1.0]', ... ('' without bounds)."""
+    if low is not None and high is not None:
+        return f" in {'(' if low_open else '['}{low}, {high}{')' if high_open else ']'}"
+    if low is not None:
+        return f" {'>' if low_open else '>='} {low}"
+    return "" if high is None else f" {'<' if high_open else '<='} {high}"
 
 
 def _choice(cfg: DictConfig, key: str, allowed) -> str:
@@ -331,11 +350,30 @@ def _trajectory(cfg: DictConfig, mirror_name: str, p: float) -> AlgoConfig:
         lr=_number(cfg, "algo.lr", float, low=0.0, low_open=True),
         big_batch=_number(cfg, "algo.big_batch", int, low=1),
         batch=_number(cfg, "algo.batch", int, low=1),
-        inner_steps=_number(cfg, "algo.inner_steps", int, low=0),
+        inner_steps=_inner_steps(cfg, name),
         epoch_output=_choice(cfg, "algo.epoch_output", EPOCH_OUTPUTS),
         step_size=_choice(cfg, "algo.step_size", mirror.STEP_SIZES),
         diagnostics=_flag(cfg, "diagnostics"),
     )
+
+
+# Estimators that correct G only at the inner steps of an epoch (Algorithm 2, lines 5-7): with
+# algo.inner_steps = m - 1 = 0 every iteration is a fresh big batch, G is never corrected and the run is
+# plain big-batch mirror descent, so they need m >= 2. VPG, REINFORCE and MPO (monte_carlo, running_mean:
+# one batch per iteration) and single-loop storm_pg (its recursion also runs across big batches) take 0.
+INNER_STEP_ESTIMATORS = frozenset({"recursive", "svrpg", "srvr_pg", "hapg", "page_pg"})
+
+
+def _inner_steps(cfg: DictConfig, estimator: str) -> int:
+    """algo.inner_steps = m - 1 of the trajectory form: >= 1 for INNER_STEP_ESTIMATORS, else >= 0."""
+    needs_one = estimator in INNER_STEP_ESTIMATORS
+    try:
+        return _number(cfg, "algo.inner_steps", int, low=1 if needs_one else 0)
+    except ConfigError as error:
+        if not needs_one:
+            raise
+        raise ConfigError(f"{error} (algo/estimator={estimator} corrects its estimate only at inner steps, "
+                          f"so m - 1 >= 1)") from None
 
 
 def _algo(cfg: DictConfig, form: str) -> AlgoConfig | EpochAlgoConfig:
@@ -348,6 +386,15 @@ def _algo(cfg: DictConfig, form: str) -> AlgoConfig | EpochAlgoConfig:
     if mirror_name != "lp" and OmegaConf.select(cfg, "sweep.p") is not None:
         raise ConfigError(f"sweep.p needs algo/mirror=lp, but algo/mirror={mirror_name}")
     return _actor_critic(cfg, mirror_name, p) if form == "actor_critic" else _trajectory(cfg, mirror_name, p)
+
+
+def config_key(cfg: DictConfig) -> str:
+    """The identity of a run's results: a hash of the whole composed config (every key that can change
+    them), leaving out ``resume`` and ``checkpoint.every``, which cannot."""
+    tree = OmegaConf.to_container(cfg, resolve=True)
+    tree.pop("resume", None)
+    tree.get("checkpoint", {}).pop("every", None)
+    return hashlib.sha256(json.dumps(tree, sort_keys=True, default=str).encode()).hexdigest()
 
 
 def from_hydra(cfg: DictConfig) -> RunConfig:
@@ -373,6 +420,10 @@ def from_hydra(cfg: DictConfig) -> RunConfig:
         env_steps=_number(cfg, "budget.env_steps", int, low=1),
         sweep_p=_grid(cfg, "sweep.p", _nan(algo.p), low=1.0, low_open=True),
         sweep_lr=_grid(cfg, "sweep.lr", _nan(algo.lr), low=0.0, low_open=True),
+        chunks=_number(cfg, "checkpoint.chunks", int, low=1),
+        checkpoint_every=_number(cfg, "checkpoint.every", int, low=0),
+        resume=_flag(cfg, "resume"),
+        key=config_key(cfg),
     )
     run.static()  # checks the budget covers one epoch
     return run

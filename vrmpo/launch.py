@@ -7,6 +7,12 @@ turns off GPU memory preallocation, so n_jobs processes neither oversubscribe
 the cores nor each reserve 75% of the GPU. A worker claims slot i of n_jobs by
 holding an exclusive lock on ``<sweep dir>/.slots/i`` for its lifetime, so
 concurrent workers never share a slice, whichever jobs they are handed.
+
+``hydra/launcher=submitit_local`` starts every job of the sweep at once as a
+subprocess of this machine, all given the same GPUs (its ``gpus_per_node``
+first ones; none by default), so there ``share_machine`` only turns off GPU
+preallocation. Other launchers' jobs (SLURM) get their own allocation and are
+left alone.
 """
 
 from __future__ import annotations
@@ -18,13 +24,18 @@ from pathlib import Path
 from hydra.core.hydra_config import HydraConfig
 
 JOBLIB_LAUNCHER = "hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher"
+SUBMITIT_LOCAL_LAUNCHER = "hydra_plugins.hydra_submitit_launcher.submitit_launcher.LocalLauncher"
 _held: list = []  # the slot lock, kept open while the worker lives
 
 
 def share_machine() -> tuple[int, ...] | None:
-    """In a joblib worker, pins it to its cores and returns them; elsewhere does nothing."""
+    """In a joblib worker, pins it to its cores and returns them; in a submitit_local job, turns off
+    GPU preallocation; elsewhere does nothing."""
     hydra_cfg = HydraConfig.get()
-    if hydra_cfg.launcher.get("_target_") != JOBLIB_LAUNCHER:
+    launcher = hydra_cfg.launcher.get("_target_")
+    if launcher == SUBMITIT_LOCAL_LAUNCHER:
+        os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
+    if launcher != JOBLIB_LAUNCHER:
         return None
     cores = sorted(os.sched_getaffinity(0))
     n_jobs = int(hydra_cfg.launcher.n_jobs)

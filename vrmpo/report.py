@@ -68,8 +68,11 @@ def _se(std: pd.Series, n: pd.Series) -> np.ndarray:
 
 
 def _run_ok(frame: pd.DataFrame, metric: str) -> pd.Series:
-    """Per row: whether its run (config and seed) has a finite ``metric`` at every iteration."""
+    """Per row: whether its run (config and seed) has a finite ``metric`` at every iteration and, where the
+    frame has a ``status`` column, did not diverge."""
     finite = pd.Series(np.isfinite(frame[metric].to_numpy(float)), index=frame.index)
+    if "status" in frame:
+        finite &= frame["status"].ne("diverged")
     return finite.groupby([frame[k] for k in _run_keys(frame)], dropna=False).transform("all")
 
 
@@ -144,7 +147,7 @@ def summary(frame: pd.DataFrame, metric: str = "return_mean", final_window: floa
             x: str = "trajectories") -> pd.DataFrame:
     """One row per config: the config columns, then
 
-    ``seeds`` (runs), ``diverged`` (runs with a non-finite ``metric`` anywhere; every statistic
+    ``seeds`` (runs), ``diverged`` (runs with status diverged or a non-finite ``metric``; every statistic
     below leaves them out), ``final_mean`` and ``final_se`` (each run's average over its last
     ceil(final_window * iterations) iterations, then mean and SE over runs), ``max_average``,
     ``max_average_se`` and ``max_average_x`` (the largest value of the across-seed mean curve on
@@ -167,6 +170,13 @@ def summary(frame: pd.DataFrame, metric: str = "return_mean", final_window: floa
     table["final_se"] = _se(table["std"], table["n"])
     table = table[[*keys, "seeds", "diverged", "final_mean", "final_se"]]
     return table.merge(_peak(runs[runs.ok].drop(columns="ok"), metric, x), on=keys, how="left")
+
+
+def diverged(frame: pd.DataFrame, metric: str = "return_mean") -> pd.DataFrame:
+    """The runs that ``summary`` counts as diverged: their config columns, ``seed`` and ``last_iteration``
+    (the last one in the CSV: a diverged run stops there)."""
+    gone = frame[~_run_ok(frame, metric)]
+    return gone.groupby(_run_keys(frame), dropna=False).iteration.max().rename("last_iteration").reset_index()
 
 
 def best(table: pd.DataFrame, over: str = "lr", stat: str = "final_mean") -> pd.DataFrame:
@@ -260,7 +270,8 @@ def _parser() -> _Parser:
         epilog="Each run is a step function of x (the value of the latest iteration that had used at "
                f"most x samples) on a grid of {NUM_POINTS} points, per env, from the smallest first x to the "
                "largest x that every run reaches. max-average: the largest value of the across-seed mean "
-               "curve on that grid. Runs with a non-finite metric are counted as diverged and left out.")
+               "curve on that grid. Runs with status diverged or a non-finite metric are counted as diverged, "
+               "left out, and listed in diverged.{md,tex,csv}.")
     parser.add_argument("runs_dir", metavar="RUNS_DIR", type=Path,
                         help="directory searched recursively for metrics.csv files")
     parser.add_argument("--out", metavar="DIR", type=Path,
@@ -307,6 +318,9 @@ def main(argv: Sequence[str] | None = None) -> None:
     except ValueError as error:
         parser.error(str(error))
     written = write_tables(table, out / "summary")
+    gone = diverged(frame, args.metric)
+    if not gone.empty:
+        written += write_tables(gone, out / "diverged")
     shown = table
     over = args.best_over
     if over != "none" and over in table and table[over].nunique(dropna=False) > 1:
@@ -324,3 +338,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     columns = ["env", *_hue(table, "env")]
     stats = ["seeds", "diverged", "final_mean", "final_se", "max_average", "max_average_se", "auc_mean"]
     print(shown[columns + stats].to_string(index=False, float_format=lambda v: f"{v:{FLOAT_FORMAT}}"))
+    if not gone.empty:
+        print(f"{len(gone)} diverged runs (left out above):")
+        named = [c for c in ("env", "algo", "p", "lr", *_varying(gone)) if c in gone]
+        print(gone[list(dict.fromkeys(named)) + ["seed", "last_iteration"]].to_string(
+            index=False, float_format=lambda v: f"{v:{FLOAT_FORMAT}}"))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import tempfile
 from pathlib import Path
@@ -76,7 +77,7 @@ def write_text(path: str | os.PathLike, text: str) -> Path:
 
 
 def write_csv(frame: pd.DataFrame, path: str | os.PathLike) -> Path:
-    """Writes ``frame`` to ``path`` atomically: a temporary file beside it, then a rename."""
+    """Writes ``frame`` to ``path`` atomically (a temporary file beside it, then a rename), readable by all."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
@@ -85,6 +86,7 @@ def write_csv(frame: pd.DataFrame, path: str | os.PathLike) -> Path:
             frame.to_csv(f, index=False, float_format="%.7g")
             f.flush()
             os.fsync(f.fileno())
+        os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -98,3 +100,25 @@ def read_runs(root: str | os.PathLike) -> pd.DataFrame:
     if not files:
         raise FileNotFoundError(f"no {METRICS_FILE} under {root}")
     return pd.concat([pd.read_csv(f) for f in files], ignore_index=True)
+
+
+RUN_FILE = "run.json"  # beside a complete metrics.csv: its config key, the config and the diverged runs
+
+
+def write_record(out_dir: str | os.PathLike, key: str, config: dict, diverged: list[dict]) -> Path:
+    """Marks ``out_dir/metrics.csv`` complete (written after it, atomically): the results of ``key``."""
+    record = {"key": key, "metrics": METRICS_FILE, "diverged": diverged, "config": config}
+    return write_text(Path(out_dir) / RUN_FILE, json.dumps(record, indent=1, default=str) + "\n")
+
+
+def find_complete(root: str | os.PathLike, key: str) -> Path | None:
+    """The directory under ``root`` whose complete results (``run.json`` and ``metrics.csv``) are those of the
+    config ``key``, wherever a sweep put them; None if there is none."""
+    for record in sorted(Path(root).rglob(RUN_FILE)):
+        try:
+            found = json.loads(record.read_text()).get("key")
+        except (OSError, ValueError):
+            continue
+        if found == key and (record.parent / METRICS_FILE).is_file():
+            return record.parent
+    return None

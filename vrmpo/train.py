@@ -6,7 +6,8 @@ from __future__ import annotations
 
 import itertools
 import time
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
+from functools import partial
 from pathlib import Path
 
 import jax
@@ -17,8 +18,9 @@ import pandas as pd
 from vrmpo import envs, policies
 from vrmpo.algos import loop, pg
 from vrmpo.algos.forms import EPOCH_FORMS
+from vrmpo.checkpoint import Checkpoints
 from vrmpo.config import ConfigError, RunConfig
-from vrmpo.results import METRICS_FILE, tidy, tidy_epochs, write_csv
+from vrmpo.results import METRICS_FILE, RUN_FILE, find_complete, tidy, tidy_epochs, write_csv, write_record
 
 
 @dataclass(frozen=True)
@@ -47,67 +49,122 @@ def make_grid(run: RunConfig) -> Grid:
     return Grid(seeds.astype(np.int64), p.astype(np.float32), lr.astype(np.float32), run.env.gamma)
 
 
-def build(run: RunConfig):
-    """Returns (train, train_grid, static): see ``vrmpo.algos.pg.make_train`` and ``off_policy.make_train``."""
+def build(run: RunConfig) -> tuple[loop.Program, object]:
+    """Returns (program, static): see ``vrmpo.algos.loop.Program``, ``pg.make_train`` and ``off_policy.make_train``."""
     try:
         env = envs.make(run.env.name, **run.env.options)
     except ValueError as e:
         raise ConfigError(str(e)) from None
     static = run.static()
     if run.algo.form in EPOCH_FORMS:
-        return (*EPOCH_FORMS[run.algo.form].make_train(static, env), static)
+        return EPOCH_FORMS[run.algo.form].make_train(static, env), static
     try:
         policy = policies.make(run.env.policy, env, **run.env.policy_options)
     except (TypeError, ValueError) as e:
         raise ConfigError(f"env.policy: {e}") from None
     exact = getattr(env, "exact_objective", None) if run.env.policy == "linear_softmax" else None
-    return (*pg.make_train(static, env, policy, exact), static)
+    return pg.make_train(static, env, policy, exact), static
 
 
-def run(run: RunConfig, out_dir: str | Path, echo=print) -> pd.DataFrame:
-    """Trains the whole grid in one compiled program and writes ``out_dir/metrics.csv``.
+def chunking(epochs: int, chunks: int) -> tuple[int, int]:
+    """(epochs per chunk, number of chunks) for at most ``chunks`` chunks; the last may be partial."""
+    length = -(-epochs // min(chunks, epochs))
+    return length, -(-epochs // length)
 
-    ``echo`` gets the "compiling" line, about 20 progress lines and the summary.
+
+def run(run: RunConfig, out_dir: str | Path, echo=print, root: str | Path | None = None) -> pd.DataFrame:
+    """Trains the whole grid, one compiled chunk of epochs after another, and writes ``out_dir/metrics.csv``.
+
+    Every ``run.checkpoint_every`` chunks the whole state is saved under
+    ``root/.checkpoints`` (``root`` is ``out_dir`` unless given, e.g. a
+    multirun's sweep dir). With ``run.resume``, a complete result of the same
+    config anywhere under ``root`` is returned without training, and otherwise
+    the run goes on from its checkpoint; either way the CSV is that of an
+    uninterrupted run. ``echo`` gets the "compiling" line, one progress line per
+    chunk and the summary.
     """
-    _, train_grid, static = build(run)
+    out_dir = Path(out_dir)
+    root = out_dir if root is None else Path(root)
+    name = f"{run.env.name}/{run.algo.name}"
+    if run.resume and (done := find_complete(root, run.key)) is not None:
+        echo(f"{name}: skipped, the complete results of this config are in {done} (resume=true)")
+        return pd.read_csv(done / METRICS_FILE)
+    program, static = build(run)
     grid = make_grid(run)
     by_epoch = run.algo.form in EPOCH_FORMS
-    start = time.perf_counter()
+    length, num_chunks = chunking(program.epochs, run.chunks)
     runs = (f"{len(grid)} runs ({run.num_seeds} seeds x {len(run.sweep_p)} p x {len(run.sweep_lr)} lr)")
     if by_epoch:
-        echo(f"compiling {run.env.name}/{run.algo.name} ({run.algo.form} form; backend {envs.backend(run.env)}): "
+        echo(f"compiling {name} ({run.algo.form} form; backend {envs.backend(run.env)}): "
              f"{runs}, {static.epochs} epochs of {static.steps_per_epoch} env steps "
-             f"({static.iterations} iterations of {static.steps_per_iteration}) each")
+             f"({static.iterations} iterations of {static.steps_per_iteration}) each, in {num_chunks} chunks")
     else:
-        echo(f"compiling {run.env.name}/{run.algo.name}: {runs}, "
-             f"{static.epochs * static.steps_per_epoch} iterations each")
-
-    def progress(report: loop.Progress):
-        steps = np.asarray(report.env_steps, np.int64)
-        latest = np.nanmean(np.asarray(report.return_mean))
-        elapsed = time.perf_counter() - start - compile_s
-        if by_epoch:
-            echo(f"  epoch {int(report.epoch)}/{static.epochs}, env steps {steps.mean():,.0f} per run "
-                 f"({steps.sum() / max(elapsed, 1e-9):,.0f}/s in all), eval return {latest:.2f} "
-                 f"(mean over runs), {elapsed:.1f}s")
-            return
-        iterations = static.epochs * static.steps_per_epoch
-        done = int(report.epoch) * static.steps_per_epoch
-        echo(f"  iteration {done}/{iterations} ({100 * done / iterations:.0f}%), "
-             f"env steps {steps.sum():,} ({steps.mean():,.0f} per run), "
-             f"latest return {latest:.2f} (mean over runs), {elapsed:.1f}s")
-
-    compiled = jax.jit(lambda k, h: train_grid(k, h, progress)).lower(grid.keys(), grid.hparams()).compile()
+        echo(f"compiling {name}: {runs}, {static.epochs * static.steps_per_epoch} iterations each, "
+             f"in {num_chunks} chunks")
+    start = time.perf_counter()
+    keys, hp = grid.keys(), grid.hparams()
+    init = jax.jit(program.init)
+    store = Checkpoints(root, run.key)
+    restored = store.restore(jax.eval_shape(init, keys, hp)) if run.resume else None
+    if restored is None:
+        store.clear()  # a stale checkpoint of this config must not mix with a fresh run
+        done, state, pieces = 0, init(keys, hp), []
+    else:
+        done, state, saved = restored
+        pieces = [saved]
+        echo(f"  resuming from {store.path} after chunk {done}/{num_chunks}")
+    compiled = jax.jit(partial(program.chunk, length)).lower(state, hp).compile()
     compile_s = time.perf_counter() - start
-    metrics = jax.device_get(jax.block_until_ready(compiled(grid.keys(), grid.hparams())))
+    latest = "eval_return_mean" if by_epoch else "return_mean"
+    for c in range(done, num_chunks):
+        state, metrics = compiled(state, hp)
+        pieces.append(jax.device_get(metrics))
+        epochs = min((c + 1) * length, program.epochs)
+        diverged = np.asarray(state.diverged) > 0
+        echo(_progress(static, by_epoch, epochs, np.asarray(state.env_steps, np.int64), diverged,
+                       pieces[-1][latest][:, epochs - c * length - 1], time.perf_counter() - start - compile_s))
+        if diverged.all():
+            echo(f"  every run has diverged; stopping after chunk {c + 1}/{num_chunks}")
+            break
+        if run.checkpoint_every and (c + 1) % run.checkpoint_every == 0 and c + 1 < num_chunks:
+            pieces = [_concat(pieces)]
+            store.save(c + 1, state, pieces[0])
     run_s = time.perf_counter() - start - compile_s
-    frame = to_frame(run, static, grid, metrics)
-    path = write_csv(frame, Path(out_dir) / METRICS_FILE)
+    metrics = {k: v[:, :program.epochs].reshape(len(grid), -1) for k, v in _concat(pieces).items()}
+    frame = to_frame(run, static, grid, metrics, np.asarray(state.diverged))
+    (out_dir / RUN_FILE).unlink(missing_ok=True)  # the record of what was here: until the new one, incomplete
+    path = write_csv(frame, out_dir / METRICS_FILE)
+    write_record(out_dir, run.key, asdict(run), diverged_runs(frame))
+    store.clear()
     echo(summary(run, frame, compile_s, run_s, path))
     return frame
 
 
-def to_frame(run: RunConfig, static, grid: Grid, metrics) -> pd.DataFrame:
+def _concat(pieces: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+    """Chunks' metrics, each [G, epochs, ...], joined along the epochs."""
+    return {k: np.concatenate([p[k] for p in pieces], axis=1) for k in pieces[0]}
+
+
+def _progress(static, by_epoch: bool, epochs: int, steps: np.ndarray, diverged: np.ndarray, latest: np.ndarray,
+              elapsed: float) -> str:
+    """One progress line after ``epochs`` epochs: env steps, the latest return over the live runs, time."""
+    live = latest[~diverged].reshape(int((~diverged).sum()), -1)[:, -1] if not diverged.all() else latest[:0]
+    value = np.nanmean(live) if np.isfinite(live).any() else float("nan")
+    off = f", {int(diverged.sum())} runs diverged" if diverged.any() else ""
+    if by_epoch:
+        return (f"  epoch {epochs}/{static.epochs}, env steps {steps.mean():,.0f} per run "
+                f"({steps.sum() / max(elapsed, 1e-9):,.0f}/s in all), eval return {value:.2f} "
+                f"(mean over runs){off}, {elapsed:.1f}s")
+    iterations = static.epochs * static.steps_per_epoch
+    done = epochs * static.steps_per_epoch
+    return (f"  iteration {done}/{iterations} ({100 * done / iterations:.0f}%), "
+            f"env steps {steps.sum():,} ({steps.mean():,.0f} per run), "
+            f"latest return {value:.2f} (mean over runs){off}, {elapsed:.1f}s")
+
+
+def to_frame(run: RunConfig, static, grid: Grid, metrics, diverged: np.ndarray | None = None) -> pd.DataFrame:
+    """The tidy frame of the grid's metrics (each [G, rows per run]). ``diverged`` [G] (``State.diverged``)
+    ends each diverged run's rows at the epoch that went non-finite; ``status`` says ok or diverged."""
     a = run.algo
     metrics = {k: np.asarray(v) for k, v in metrics.items()}
     columns = {"p": grid.p, "lr": grid.lr, "seed": grid.seeds}
@@ -127,7 +184,22 @@ def to_frame(run: RunConfig, static, grid: Grid, metrics) -> pd.DataFrame:
                      "step_size": a.step_size}
         frame = tidy(metrics, columns, constants)
     frame.insert(frame.columns.get_loc("seed"), "gamma", run.env.gamma)
-    return frame
+    diverged = np.zeros(len(grid), np.int64) if diverged is None else np.asarray(diverged, np.int64)
+    per_run = len(frame) // len(grid)
+    epoch = np.arange(per_run) // (1 if a.form in EPOCH_FORMS else static.steps_per_epoch) + 1  # 1-based
+    member = np.repeat(np.arange(len(grid)), per_run)
+    keep = (diverged[member] == 0) | (np.tile(epoch, len(grid)) <= diverged[member])
+    frame.insert(frame.columns.get_loc("seed") + 1, "status", np.where(diverged[member] > 0, "diverged", "ok"))
+    return frame[keep].reset_index(drop=True)
+
+
+def diverged_runs(frame: pd.DataFrame) -> list[dict]:
+    """The diverged runs of a frame: seed, p and lr (where the frame has them) and the last iteration kept."""
+    gone = frame[frame.status == "diverged"]
+    keys = [c for c in ("seed", "p", "lr") if c in frame]
+    last = gone.groupby(keys, dropna=False).iteration.max().reset_index()
+    return [{k: (int(v) if k in ("seed", "iteration") else float(v)) for k, v in row.items()}
+            for row in last.to_dict("records")]
 
 
 def summary(run: RunConfig, frame: pd.DataFrame, compile_s: float, run_s: float, path) -> str:
@@ -138,9 +210,14 @@ def summary(run: RunConfig, frame: pd.DataFrame, compile_s: float, run_s: float,
     else:
         value = "value_exact" if "value_exact" in frame else "return_mean"
         budget = f"{int(frame.trajectories.max())} trajectories"
+    last = last[last.status == "ok"]
     finals = last.groupby([c for c in ("seed", "p", "lr") if c in last], dropna=False)[value].mean()
     ok = finals[np.isfinite(finals)]
     failed = f" ({len(finals) - len(ok)} runs non-finite, left out)" if len(ok) < len(finals) else ""
+    gone = diverged_runs(frame)
+    if gone:
+        named = "; ".join(", ".join(f"{k} {v:g}" for k, v in r.items()) for r in gone[:8])
+        failed += f"; {len(gone)} diverged and stopped ({named}{'; ...' if len(gone) > 8 else ''})"
     return (f"{run.env.name}/{run.algo.name}: {value} over the last 10% = {ok.mean():.3f} "
             f"+- {ok.std(ddof=0):.3f} across {len(ok)} runs{failed}, {budget} each; "
             f"compile {compile_s:.1f}s, run {run_s:.1f}s -> {path}")

@@ -65,14 +65,14 @@ def start_iterations(static) -> int:
 
 
 def make_train(static, env, agent: Agent):
-    """Returns ``(train, train_grid)``; ``train(key, hparams) -> metrics``, each [K] (one per epoch).
+    """The ``loop.Program``; ``program.train(key, hparams) -> metrics``, each [K] (one per epoch).
 
     Metrics: ``env_steps`` (cumulative), ``train_return_mean`` and
     ``train_episodes`` of the training episodes that ended in the epoch (NaN
     mean if none did), ``eval_return_mean`` and ``eval_length_mean`` of the
     evaluation, ``critic_loss`` and ``q_mean`` averaged over the epoch's
-    updates. ``train_grid(keys [G], hparams [G], progress=None)`` gives each
-    [G, K], equals ``vmap(train)`` and reports progress after every epoch.
+    updates. ``program.train_grid(keys [G], hparams [G])`` gives each
+    [G, K] and equals ``vmap(train)``.
     """
     high = env.action_high
     warmup = start_iterations(static)
@@ -129,4 +129,4 @@ def make_train(static, env, agent: Agent):
         }
         return carry, metrics
 
-    return loop.epoch_trainers(start, epoch, static)
+    return loop.epoch_program(start, epoch, static)

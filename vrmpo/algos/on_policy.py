@@ -180,7 +180,7 @@ def gae(reward, terminated, done, value, next_value, gamma, lam):
 
 
 def make_train(static: Static, env):
-    """Returns ``(train, train_grid)``: ``train(key, hparams) -> metrics``, each [K] (one per epoch).
+    """The ``loop.Program``: ``program.train(key, hparams) -> metrics``, each [K] (one per epoch).
 
     Metrics: ``env_steps`` (cumulative), ``train_return_mean`` and
     ``train_episodes`` of the training episodes that ended in the epoch,
@@ -287,4 +287,4 @@ def make_train(static: Static, env):
         }
         return carry, metrics
 
-    return loop.epoch_trainers(start, epoch, static)
+    return loop.epoch_program(start, epoch, static)

@@ -60,21 +60,18 @@ class Static:
         return 1 + self.inner_steps
 
 
-def make_train(static: Static, env, policy, exact_objective: Callable | None = None):
-    """Returns ``(train, train_grid)``, both pure and jittable.
+def make_train(static: Static, env, policy, exact_objective: Callable | None = None) -> loop.Program:
+    """The method as a ``loop.Program`` of K epochs, pure and jittable.
 
-    ``train(key, hparams) -> metrics`` is one run. ``metrics`` maps names to
-    arrays of shape [K * m], one entry per policy update: ``return_mean`` and
-    ``length_mean`` of the trajectories used at that iteration
-    (undiscounted), ``steps`` (real env steps in them), ``trajectories`` (how
-    many; PAGE-PG's vary with its coin), and, where
+    ``program.train(key, hparams) -> metrics`` is one run. ``metrics`` maps
+    names to arrays of shape [K * m], one entry per policy update:
+    ``return_mean`` and ``length_mean`` of the trajectories used at that
+    iteration (undiscounted), ``steps`` (real env steps in them),
+    ``trajectories`` (how many; PAGE-PG's vary with its coin), and, where
     ``exact_objective`` is given, ``value_exact`` = J(theta) of the policy that
-    sampled them.
-
-    ``train_grid(keys [G], hparams [G], progress=None) -> metrics [G, K * m]``
-    runs G members in lockstep, vmapped inside one scan over epochs, and equals
-    ``vmap(train)``. If given, ``progress(Progress)`` is called on the host
-    about 20 times per run (``vrmpo.algos.loop.train_grid``).
+    sampled them. ``program.train_grid(keys [G], hparams [G])`` gives each
+    [G, K * m] and equals ``vmap(train)``; ``program.chunk`` runs a grid in
+    pieces (``vrmpo.algos.loop``).
     """
 
     def start(key: jax.Array, hp: HParams):
@@ -87,18 +84,10 @@ def make_train(static: Static, env, policy, exact_objective: Callable | None = N
         del k
         return _epoch(static, env, policy, exact_objective, _transforms(static, hp), hp, carry, key)
 
-    def summarise(metrics):  # metrics of one epoch, each [m]
-        return jnp.sum(metrics["steps"]), metrics["return_mean"][-1]
+    def summarise(metrics):  # metrics of one epoch, each [m]: all of them must be finite
+        return jnp.sum(metrics["steps"]), loop.finite(metrics)
 
-    def train(key: jax.Array, hp: HParams) -> dict[str, jax.Array]:
-        metrics = loop.train_one(start, epoch, static.epochs, key, hp)
-        return jax.tree.map(lambda x: x.reshape(-1), metrics)
-
-    def train_grid(keys: jax.Array, hp: HParams, progress: Callable | None = None):
-        metrics = loop.train_grid(start, epoch, summarise, static.epochs, keys, hp, progress)
-        return jax.tree.map(lambda x: x.reshape(len(keys), -1), metrics)
-
-    return train, train_grid
+    return loop.Program(start, epoch, summarise, static.epochs)
 
 
 def _transforms(static: Static, hp: HParams):

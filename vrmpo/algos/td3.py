@@ -116,5 +116,5 @@ def make_agent(static: Static, env) -> off_policy.Agent:
 
 
 def make_train(static: Static, env):
-    """Returns ``(train, train_grid)``; see ``off_policy.make_train``."""
+    """The ``loop.Program``; see ``off_policy.make_train``."""
     return off_policy.make_train(static, env, make_agent(static, env))

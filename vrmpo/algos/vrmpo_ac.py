@@ -173,7 +173,7 @@ def actor_steps(opt: optax.GradientTransformationExtraArgs, theta, grad_fn_at: C
 
 
 def make_train(static: Static, env):
-    """Returns ``(train, train_grid)`` for Algorithm 3 on a continuous-action ``env``; see ``off_policy.make_train``."""
+    """The ``loop.Program`` of Algorithm 3 on a continuous-action ``env``; see ``off_policy.make_train``."""
     obs_size, action_size = env.obs_size, env.action_size
     sigma = static.exploration_std
     critic_opt = optax.adam(static.critic_lr)

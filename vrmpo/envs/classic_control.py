@@ -10,7 +10,6 @@ Transitions are tested against gymnasium's from the same states.
 
 from __future__ import annotations
 
-import gymnax
 import jax
 import jax.numpy as jnp
 
@@ -23,6 +22,8 @@ class GymnaxEnv:
     """
 
     def __init__(self, gymnax_id: str):
+        import gymnax  # here, not at the top: it takes seconds to import, and only these envs need it
+
         self._env, self._params = gymnax.make(gymnax_id)
         space = self._env.action_space(self._params)
         self.obs_shape = tuple(self._env.observation_space(self._params).shape)

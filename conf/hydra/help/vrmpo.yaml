@@ -18,6 +18,8 @@ footer: |
     vrmpo-train env=hopper algo=td3 num_seeds=4  # a Table 2 baseline on MJX Hopper
     vrmpo-train +experiment=figure2              # Figure 2: 3 envs x 5 lr jobs, 5 seeds x 13 p each
     vrmpo-train -m hydra/launcher=joblib hydra.launcher.n_jobs=2 seed=0,1   # parallel jobs
+    vrmpo-train -m seed=0,1,2 hydra.sweep.dir=sweeps/a resume=true   # rerun a killed sweep: skips
+                                                 # complete jobs, resumes the rest from checkpoints
   Read many runs back: vrmpo-report RUNS_DIR (tables and figures; vrmpo-report --help).
   Use --hydra-help for Hydra's own flags (launchers, sweepers, output dirs).
 template: |
