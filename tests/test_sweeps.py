@@ -34,6 +34,12 @@ def _checkpoints(sweep: Path) -> list[Path]:
         return []
 
 
+def _midway(sweep: Path) -> bool:
+    done = _results(sweep)
+    others = [p for p in _checkpoints(sweep) if not any(key.startswith(p.parent.name) for key in done)]
+    return len(done) == 1 and bool(others)
+
+
 def test_a_sweep_killed_with_sigkill_and_rerun_equals_an_uninterrupted_one(tmp_path):
     whole = subprocess.run([*CLI, *SWEEP, f"hydra.sweep.dir={tmp_path / 'whole'}"], capture_output=True, text=True,
                            timeout=600, check=False)
@@ -45,8 +51,9 @@ def test_a_sweep_killed_with_sigkill_and_rerun_equals_an_uninterrupted_one(tmp_p
     proc = subprocess.Popen([*CLI, *SWEEP, f"hydra.sweep.dir={cut}"], stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL, start_new_session=True)
     deadline = time.monotonic() + 300
-    # the first job is complete and the second has a checkpoint: kill the whole process group there
-    while not (len(_results(cut)) == 1 and _checkpoints(cut)) and proc.poll() is None:
+    # the first job is complete and the second has a checkpoint (not the first's, which lives until its
+    # run.json is written): kill the whole process group there
+    while not _midway(cut) and proc.poll() is None:
         assert time.monotonic() < deadline
         time.sleep(0.02)
     os.killpg(proc.pid, signal.SIGKILL)
