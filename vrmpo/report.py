@@ -11,9 +11,7 @@ from __future__ import annotations
 
 import argparse
 import os
-import tempfile
-from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import NoReturn
 
@@ -22,7 +20,7 @@ import pandas as pd
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from vrmpo.results import read_runs, write_csv
+from vrmpo.results import atomic, read_runs, write_csv
 
 CONFIG_COLUMNS = ("env", "backend", "algo", "form", "estimator", "gradient", "actor_loss", "mirror", "step_size", "p",
                   "lr", "gamma")
@@ -190,20 +188,6 @@ def best(table: pd.DataFrame, over: str = "lr", stat: str = "final_mean") -> pd.
     return (ranked.drop_duplicates(rest) if rest else ranked.head(1)).sort_index()
 
 
-@contextmanager
-def _atomic(path: Path) -> Iterator[Path]:
-    """A temporary path beside ``path``, renamed onto it if the block succeeds: readers never
-    see half a file."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
-    try:
-        yield Path(tmp)
-        os.replace(tmp, path)
-    finally:
-        Path(tmp).unlink(missing_ok=True)
-
-
 def write_tables(table: pd.DataFrame, stem: str | os.PathLike) -> list[Path]:
     """Writes ``table`` as ``stem.md`` (Markdown), ``stem.tex`` (a booktabs LaTeX tabular) and
     ``stem.csv``, each atomically; floats are printed to 5 significant digits in .md and .tex.
@@ -212,7 +196,7 @@ def write_tables(table: pd.DataFrame, stem: str | os.PathLike) -> list[Path]:
     md, tex, csv = (stem.with_name(stem.name + suffix) for suffix in (".md", ".tex", ".csv"))
     for path, text in ((md, table.to_markdown(index=False, floatfmt=FLOAT_FORMAT) + "\n"),
                        (tex, table.to_latex(index=False, escape=True, float_format=f"%{FLOAT_FORMAT}"))):
-        with _atomic(path) as tmp:
+        with atomic(path) as tmp:
             tmp.write_text(text)
     return [md, tex, write_csv(table, csv)]
 
@@ -248,7 +232,7 @@ def plot_curves(curve_frame: pd.DataFrame, path: str | os.PathLike, panel: str =
         ax.set_visible(False)
     fig.tight_layout()
     path = Path(path)
-    with _atomic(path) as tmp:
+    with atomic(path) as tmp:
         fig.savefig(tmp, dpi=130, format="png")
     return path
 
