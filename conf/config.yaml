@@ -17,6 +17,7 @@ resume: false    # true: skip if this exact config's result is complete under th
 checkpoint:
   chunks: 20     # the run is cut into this many compiled chunks (at most one per epoch); a progress line after each
   every: 5       # save the whole training state every this many chunks (0: never); deleted once metrics.csv is written
+devices: null    # split the grid across this many of the visible devices (GPUs); null: all of them
 sweep:           # in-process sweeps, all in one compile; null = the single algo value
   p: null        # e.g. sweep.p=[1.5,2,3] (needs algo/mirror=lp)
   lr: null       # e.g. sweep.lr=[0.001,0.01]

@@ -78,6 +78,9 @@ CASES = [
     # budgets and seeds
     ("trajectories=0", ["budget.trajectories=0"], [E("budget.trajectories must be >= 1, got 0")]),
     ("num_seeds=0", ["num_seeds=0"], [E("num_seeds must be >= 1, got 0")]),
+    ("devices=0", ["devices=0"], [E("devices must be >= 1, got 0")]),
+    ("more-devices-than-visible", ["devices=64"],  # found by vrmpo.shard once JAX starts
+     [E("devices=64, but 1 cpu device is visible; set devices=null to use them all") + "$"]),
     # output dirs Hydra cannot make (even as root), reported before anything is imported or trained
     ("run.dir-under-a-file", ["hydra.run.dir={tmp}/file/out"],
      [E("hydra.run.dir: cannot create or write {tmp}/file/out (Not a directory); it must be a directory you can write")]),
@@ -101,6 +104,7 @@ IN_PROCESS = [
      [E("budget.trajectories=10 is below one epoch of 32 trajectories (algo.big_batch + algo.inner_steps * "
         "algo.batch)")]),
     ("env_steps=0", ["env=pendulum", "budget.env_steps=0"], [E("budget.env_steps must be >= 1, got 0")]),
+    ("devices=1.5", ["devices=1.5"], [E("devices must be an integer >= 1, got 1.5")]),
 ]
 
 

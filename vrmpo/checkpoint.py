@@ -43,7 +43,8 @@ class Checkpoints:
 
     def save(self, chunks: int, state: loop.State, metrics: dict[str, np.ndarray]) -> None:
         """Saves ``state`` after ``chunks`` chunks, with the metrics so far (each [G, epochs done, ...])."""
-        leaves = [jax.random.key_data(x) if _is_key(x) else x for x in jax.tree.leaves(state)]
+        # on the host: a grid split across devices is saved as one array per leaf (vrmpo.shard)
+        leaves = [np.asarray(jax.random.key_data(x) if _is_key(x) else x) for x in jax.tree.leaves(state)]
         meta = {"key": self.key, "chunks": chunks, "metrics": sorted(metrics)}
         self._open().save(chunks, args=ocp.args.Composite(
             state=ocp.args.StandardSave({"leaves": leaves, "metrics": metrics}), meta=ocp.args.JsonSave(meta)))

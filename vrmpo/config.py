@@ -93,6 +93,7 @@ class RunConfig:
     chunks: int  # checkpoint.chunks: compiled pieces of the run
     checkpoint_every: int  # checkpoint.every: chunks between saves; 0 never
     resume: bool
+    devices: int | None  # the grid is split across this many of the visible devices; None: all of them
     key: str  # sha256 of the whole composed config but resume and checkpoint.every: what identifies a result
 
     @property
@@ -390,9 +391,10 @@ def _algo(cfg: DictConfig, form: str) -> AlgoConfig | EpochAlgoConfig:
 
 def config_key(cfg: DictConfig) -> str:
     """The identity of a run's results: a hash of the whole composed config (every key that can change
-    them), leaving out ``resume`` and ``checkpoint.every``, which cannot."""
+    them), leaving out ``resume``, ``checkpoint.every`` and ``devices``, which cannot (``vrmpo.shard``)."""
     tree = OmegaConf.to_container(cfg, resolve=True)
     tree.pop("resume", None)
+    tree.pop("devices", None)
     tree.get("checkpoint", {}).pop("every", None)
     return hashlib.sha256(json.dumps(tree, sort_keys=True, default=str).encode()).hexdigest()
 
@@ -423,6 +425,7 @@ def from_hydra(cfg: DictConfig) -> RunConfig:
         chunks=_number(cfg, "checkpoint.chunks", int, low=1),
         checkpoint_every=_number(cfg, "checkpoint.every", int, low=0),
         resume=_flag(cfg, "resume"),
+        devices=None if OmegaConf.select(cfg, "devices") is None else _number(cfg, "devices", int, low=1),
         key=config_key(cfg),
     )
     run.static()  # checks the budget covers one epoch

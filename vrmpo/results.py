@@ -105,9 +105,10 @@ def read_runs(root: str | os.PathLike) -> pd.DataFrame:
 RUN_FILE = "run.json"  # beside a complete metrics.csv: its config key, the config and the diverged runs
 
 
-def write_record(out_dir: str | os.PathLike, key: str, config: dict, diverged: list[dict]) -> Path:
-    """Marks ``out_dir/metrics.csv`` complete (written after it, atomically): the results of ``key``."""
-    record = {"key": key, "metrics": METRICS_FILE, "diverged": diverged, "config": config}
+def write_record(out_dir: str | os.PathLike, key: str, config: dict, diverged: list[dict], timing: dict) -> Path:
+    """Marks ``out_dir/metrics.csv`` complete (written after it, atomically): the results of ``key``, with
+    how they were computed (``timing``: devices, compile and run seconds)."""
+    record = {"key": key, "metrics": METRICS_FILE, "diverged": diverged, "timing": timing, "config": config}
     return write_text(Path(out_dir) / RUN_FILE, json.dumps(record, indent=1, default=str) + "\n")
 
 

@@ -7,7 +7,6 @@ from __future__ import annotations
 import itertools
 import time
 from dataclasses import asdict, dataclass
-from functools import partial
 from pathlib import Path
 
 import jax
@@ -15,7 +14,7 @@ import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 
-from vrmpo import envs, policies
+from vrmpo import envs, policies, shard
 from vrmpo.algos import loop, pg
 from vrmpo.algos.forms import EPOCH_FORMS
 from vrmpo.checkpoint import Checkpoints
@@ -89,11 +88,13 @@ def run(run: RunConfig, out_dir: str | Path, echo=print, root: str | Path | None
     if run.resume and (done := find_complete(root, run.key)) is not None:
         echo(f"{name}: skipped, the complete results of this config are in {done} (resume=true)")
         return pd.read_csv(done / METRICS_FILE)
-    program, static = build(run)
     grid = make_grid(run)
+    split = shard.split(len(grid), run.devices)
+    program, static = build(run)
     by_epoch = run.algo.form in EPOCH_FORMS
     length, num_chunks = chunking(program.epochs, run.chunks)
-    runs = (f"{len(grid)} runs ({run.num_seeds} seeds x {len(run.sweep_p)} p x {len(run.sweep_lr)} lr)")
+    runs = (f"{len(grid)} runs ({run.num_seeds} seeds x {len(run.sweep_p)} p x {len(run.sweep_lr)} lr) "
+            f"{split.describe()}")
     if by_epoch:
         echo(f"compiling {name} ({run.algo.form} form; backend {envs.backend(run.env)}): "
              f"{runs}, {static.epochs} epochs of {static.steps_per_epoch} env steps "
@@ -103,38 +104,40 @@ def run(run: RunConfig, out_dir: str | Path, echo=print, root: str | Path | None
              f"in {num_chunks} chunks")
     start = time.perf_counter()
     keys, hp = grid.keys(), grid.hparams()
-    init = jax.jit(program.init)
     store = Checkpoints(root, run.key)
-    restored = store.restore(jax.eval_shape(init, keys, hp)) if run.resume else None
+    restored = store.restore(jax.eval_shape(program.init, keys, hp)) if run.resume else None
+    keys, hp = split.pad(keys), split.pad(hp)
     if restored is None:
         store.clear()  # a stale checkpoint of this config must not mix with a fresh run
-        done, state, pieces = 0, init(keys, hp), []
+        done, state, pieces = 0, split.init(program)(keys, hp), []
     else:
         done, state, saved = restored
-        pieces = [saved]
+        state, pieces = split.pad_state(state), [saved]
         echo(f"  resuming from {store.path} after chunk {done}/{num_chunks}")
-    compiled = jax.jit(partial(program.chunk, length)).lower(state, hp).compile()
+    compiled = split.chunk(program, length).lower(state, hp).compile()
     compile_s = time.perf_counter() - start
     latest = "eval_return_mean" if by_epoch else "return_mean"
     for c in range(done, num_chunks):
         state, metrics = compiled(state, hp)
-        pieces.append(jax.device_get(metrics))
+        pieces.append(split.take(jax.device_get(metrics)))
         epochs = min((c + 1) * length, program.epochs)
-        diverged = np.asarray(state.diverged) > 0
-        echo(_progress(static, by_epoch, epochs, np.asarray(state.env_steps, np.int64), diverged,
+        diverged = split.take(np.asarray(state.diverged)) > 0
+        echo(_progress(static, by_epoch, epochs, split.take(np.asarray(state.env_steps, np.int64)), diverged,
                        pieces[-1][latest][:, epochs - c * length - 1], time.perf_counter() - start - compile_s))
         if diverged.all():
             echo(f"  every run has diverged; stopping after chunk {c + 1}/{num_chunks}")
             break
         if run.checkpoint_every and (c + 1) % run.checkpoint_every == 0 and c + 1 < num_chunks:
             pieces = [_concat(pieces)]
-            store.save(c + 1, state, pieces[0])
+            store.save(c + 1, split.take(state), pieces[0])
     run_s = time.perf_counter() - start - compile_s
     metrics = {k: v[:, :program.epochs].reshape(len(grid), -1) for k, v in _concat(pieces).items()}
-    frame = to_frame(run, static, grid, metrics, np.asarray(state.diverged))
+    frame = to_frame(run, static, grid, metrics, split.take(np.asarray(state.diverged)))
     (out_dir / RUN_FILE).unlink(missing_ok=True)  # the record of what was here: until the new one, incomplete
     path = write_csv(frame, out_dir / METRICS_FILE)
-    write_record(out_dir, run.key, asdict(run), diverged_runs(frame))
+    timing = {"devices": split.devices, "platform": split.platform, "padded_runs": split.padded,
+              "compile_s": round(compile_s, 3), "run_s": round(run_s, 3), "chunks_run": num_chunks - done}
+    write_record(out_dir, run.key, asdict(run), diverged_runs(frame), timing)
     store.clear()
     echo(summary(run, frame, compile_s, run_s, path))
     return frame

@@ -20,6 +20,7 @@ footer: |
     vrmpo-train -m hydra/launcher=joblib hydra.launcher.n_jobs=2 seed=0,1   # parallel jobs
     vrmpo-train -m seed=0,1,2 hydra.sweep.dir=sweeps/a resume=true   # rerun a killed sweep: skips
                                                  # complete jobs, resumes the rest from checkpoints
+    vrmpo-train +experiment=figure2 devices=2    # the grid split across 2 GPUs (default: all visible)
   Read many runs back: vrmpo-report RUNS_DIR (tables and figures; vrmpo-report --help).
   Use --hydra-help for Hydra's own flags (launchers, sweepers, output dirs).
 template: |
