@@ -36,7 +36,8 @@ def _interrupted_after(chunks: int):
     return echo, lines
 
 
-@pytest.mark.parametrize("case", CASES)
+@pytest.mark.parametrize("case", [pytest.param(c, marks=pytest.mark.slow) if c == "vrmpo_ac" else c
+                                  for c in CASES])  # Algorithm 3's compiles take 70 s
 def test_a_resumed_run_writes_the_uninterrupted_csv(case, run_config, tmp_path):
     overrides = (*CASES[case], "checkpoint.chunks=4", "checkpoint.every=1")
     train.run(run_config(*overrides), tmp_path / "whole", **QUIET)

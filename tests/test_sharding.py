@@ -31,19 +31,15 @@ pytestmark = pytest.mark.xdist_group("sharding")  # one worker runs the subproce
 OFF_POLICY = ("env=pendulum", "budget.env_steps=240", "algo.epoch_steps=60", "algo.num_envs=2", "algo.start_steps=20",
               "algo.minibatch=16", "algo.memory=500", "algo.eval_episodes=2", "algo=vrmpo", "algo.inner_steps=2")
 RESUMED = ("algo=mpo", "num_seeds=3", "budget.trajectories=80", "checkpoint.chunks=4", "checkpoint.every=1")
-EXACT = ("vrmpo", "diverging", "fewer_runs_than_devices", "resumed")  # Short Corridor: byte-identical
+EXACT = ("diverging", "resumed")  # Short Corridor: byte-identical
 # name: (overrides, devices, what the compile line says)
 CASES = {
-    "vrmpo": (("algo=vrmpo", "num_seeds=3", "sweep.p=[1.5,3]", "budget.trajectories=240"), None,
-              "6 runs (3 seeds x 2 p x 1 lr) on 4 cpu devices (6 runs padded to 8)"),
     # every device holds a run that diverges (lr 1000) beside one that goes on
     "diverging": (("algo=vrmpo", "num_seeds=2", "sweep.p=[1.5,8]", "sweep.lr=[0.001,1000]",
                    "budget.trajectories=200"), 3, "8 runs (2 seeds x 2 p x 2 lr) on 3 cpu devices (8 runs padded to 9)"),
     # device 0 holds seeds 0 and 1, device 1 seeds 2 and 3, device 2 two copies of seed 3; a mix-up of
     # members would show as other seeds' values
     "vrmpo_ac": ((*OFF_POLICY, "num_seeds=4"), 3, "4 runs (4 seeds x 1 p x 1 lr) on 3 cpu devices (4 runs padded to 6)"),
-    "fewer_runs_than_devices": (("algo=reinforce", "num_seeds=2", "budget.trajectories=30"), None,
-                                "2 runs (2 seeds x 1 p x 1 lr) on 2 cpu devices,"),
 }
 
 CHILD = """

@@ -72,11 +72,11 @@ def test_a_sweep_killed_with_sigkill_and_rerun_equals_an_uninterrupted_one(tmp_p
 
 
 @pytest.mark.parametrize("overrides", [
-    ("algo=vrmpo", "sweep.p=[1.5,3]", "budget.trajectories=200"),
-    ("env=pendulum", "algo=vrmpo", "budget.env_steps=240", "algo.epoch_steps=60", "algo.num_envs=2",
-     "algo.start_steps=20", "algo.minibatch=16", "algo.memory=500", "algo.inner_steps=2",
-     "algo.eval_episodes=2"),
-], ids=["vrmpo", "vrmpo_ac"])
+    pytest.param(("algo=vrmpo", "sweep.p=[1.5,3]", "budget.trajectories=200"), id="vrmpo"),
+    pytest.param(("env=pendulum", "algo=vrmpo", "budget.env_steps=240", "algo.epoch_steps=60", "algo.num_envs=2",
+                  "algo.start_steps=20", "algo.minibatch=16", "algo.memory=500", "algo.inner_steps=2",
+                  "algo.eval_episodes=2"), id="vrmpo_ac", marks=pytest.mark.slow),  # 60 s of compiles
+])
 def test_the_same_config_gives_byte_identical_csvs_in_two_processes(overrides, tmp_path):
     env = {k: v for k, v in os.environ.items() if not k.startswith("JAX_")}  # compile afresh in each process
     for name in ("a", "b"):

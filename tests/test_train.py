@@ -70,7 +70,8 @@ EPOCH_ALGOS = {  # tiny Pendulum runs of 2 epochs; Algorithm 3's is test_vrmpo_a
 }
 
 
-@pytest.mark.parametrize("algo", EPOCH_ALGOS)
+@pytest.mark.parametrize("algo", [pytest.param(a, marks=pytest.mark.slow) if a in ("ddpg", "trpo") else a
+                                  for a in EPOCH_ALGOS])  # ddpg, trpo: td3's and ppo's loops, 35 s each
 def test_lone_seed_equals_its_member_of_the_vmapped_grid_for_the_epoch_forms(algo, run_config, tmp_path):
     base = ("env=pendulum", "budget.env_steps=120", "algo.epoch_steps=60", "algo.num_envs=2",
             "algo.eval_episodes=2", *(() if algo in ("ppo", "trpo") else (

@@ -176,9 +176,11 @@ def test_train_grid_equals_lone_runs_and_metrics_are_finite():
         np.testing.assert_allclose(grid[name][1], value, rtol=1e-4, err_msg=name)
 
 
-@pytest.mark.parametrize("extra", [["algo.soft_update=online"], ["algo.actor_loss=reparam"],
-                                   ["algo.actor_loss=literal"],
-                                   ["algo.actor_actions=replay", "algo.step_size=normalised"]])
+@pytest.mark.parametrize("extra", [["algo.soft_update=online"],  # the others: 20-30 s of compile each
+                                   pytest.param(["algo.actor_loss=reparam"], marks=pytest.mark.slow),
+                                   pytest.param(["algo.actor_loss=literal"], marks=pytest.mark.slow),
+                                   pytest.param(["algo.actor_actions=replay", "algo.step_size=normalised"],
+                                                marks=pytest.mark.slow)])
 def test_the_documented_choices_run(extra, run_config, tmp_path):
     frame = train.run(run_config(*TINY, "num_seeds=1", *extra), tmp_path, **QUIET)
     assert len(frame) == 2 and np.isfinite(frame.eval_return_mean).all() and np.isfinite(frame.critic_loss).all()
