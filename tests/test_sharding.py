@@ -26,7 +26,7 @@ from vrmpo import train
 from vrmpo.config import ConfigError
 from vrmpo.results import METRICS_FILE
 
-pytestmark = pytest.mark.xdist_group("sharding")  # one worker runs the subprocess once for the module
+pytestmark = pytest.mark.xdist_group("sharding")  # one worker runs the subprocess, once (xdist >= 3.9 with pytest 9)
 
 OFF_POLICY = ("env=pendulum", "budget.env_steps=240", "algo.epoch_steps=60", "algo.num_envs=2", "algo.start_steps=20",
               "algo.minibatch=16", "algo.memory=500", "algo.eval_episodes=2", "algo=vrmpo", "algo.inner_steps=2")
@@ -76,7 +76,7 @@ train.run(config([*json.loads(sys.argv[3]), "resume=true"], 2), out / "resumed",
 """
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")  # session: xdist may run other modules between these tests
 def sharded(tmp_path_factory):
     """The dir holding each case's run dir (metrics.csv, log.txt) from 4 virtual CPU devices."""
     out = tmp_path_factory.mktemp("sharded")
@@ -88,7 +88,7 @@ def sharded(tmp_path_factory):
     return out
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")  # session: xdist may run other modules between these tests
 def reference(tmp_path_factory):
     """The same configs' CSVs from this process's single device, by case name."""
     from hydra import compose, initialize_config_dir
