@@ -68,7 +68,7 @@ def main():
         ap.error(f"--devices {args.devices}: give counts from 1 (the baseline) to {visible}, the visible devices")
     header = machine()
     print(header, flush=True)
-    rows, reference = [], None  # reference: the first 1-device run's frame
+    rows, reference = [], None  # reference: the first 1-device run's rows, by (seed, p)
     for n in counts:
         for r in range(args.repeats):
             run = config(args, n)
@@ -78,10 +78,9 @@ def main():
             wall = time.perf_counter() - start
             timing = json.loads((out / RUN_FILE).read_text())["timing"]
             frame = pd.read_csv(out / METRICS_FILE)
-            reference = frame if reference is None else reference
-            runs = frame.groupby(["seed", "p"])
-            same = [g.reset_index(drop=True).equals(reference.loc[g.index].reset_index(drop=True))
-                    for _, g in runs]
+            reference = dict(tuple(frame.groupby(["seed", "p"]))) if reference is None else reference
+            same = [g.reset_index(drop=True).equals(reference[k].reset_index(drop=True))
+                    for k, g in frame.groupby(["seed", "p"])]
             last = frame[frame.iteration > 0.9 * frame.iteration.max()]
             rows.append({"devices": n, "repeat": r, "padded_runs": timing["padded_runs"],
                          "compile_s": timing["compile_s"], "run_s": timing["run_s"], "wall_s": round(wall, 3),
