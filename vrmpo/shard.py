@@ -54,10 +54,10 @@ class Split:
         pad = f" ({self.members} runs padded to {self.padded})" if self.padded > self.members else ""
         return f"on {self.devices} {self.platform} device{plural}{pad}"
 
-    def pad(self, members):
+    def pad(self, tree):
         """A tree of [G, ...] leaves as [padded, ...], split across the mesh."""
         extra = self.padded - self.members
-        padded = jax.tree.map(lambda x: jnp.concatenate([x, jnp.repeat(x[-1:], extra, axis=0)]), members)
+        padded = jax.tree.map(lambda x: jnp.concatenate([x, jnp.repeat(x[-1:], extra, axis=0)]), tree)
         return jax.device_put(padded, NamedSharding(self.mesh, MEMBERS))
 
     def pad_state(self, state: loop.State) -> loop.State:
