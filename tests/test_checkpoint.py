@@ -122,3 +122,4 @@ def test_a_grid_whose_every_run_diverges_stops_early(run_config, tmp_path):
                       echo=lines.append)
     assert set(frame.status) == {"diverged"} and frame.iteration.max() < 20
     assert any("every run has diverged; stopping after chunk 1/20" in ln for ln in lines)
+    assert json.loads((tmp_path / RUN_FILE).read_text())["timing"]["chunks_run"] == 1

@@ -117,8 +117,10 @@ def run(run: RunConfig, out_dir: str | Path, echo=print, root: str | Path | None
     compiled = split.chunk(program, length).lower(state, hp).compile()
     compile_s = time.perf_counter() - start
     latest = "eval_return_mean" if by_epoch else "return_mean"
+    ran = 0  # chunks run by this call: fewer than num_chunks - done if every run diverges
     for c in range(done, num_chunks):
         state, metrics = compiled(state, hp)
+        ran += 1
         pieces.append(split.take(jax.device_get(metrics)))
         epochs = min((c + 1) * length, program.epochs)
         diverged = split.take(np.asarray(state.diverged)) > 0
@@ -136,7 +138,7 @@ def run(run: RunConfig, out_dir: str | Path, echo=print, root: str | Path | None
     (out_dir / RUN_FILE).unlink(missing_ok=True)  # the record of what was here: until the new one, incomplete
     path = write_csv(frame, out_dir / METRICS_FILE)
     timing = {"devices": split.devices, "platform": split.platform, "padded_runs": split.padded,
-              "compile_s": round(compile_s, 3), "run_s": round(run_s, 3), "chunks_run": num_chunks - done}
+              "compile_s": round(compile_s, 3), "run_s": round(run_s, 3), "chunks_run": ran}
     write_record(out_dir, run.key, asdict(run), diverged_runs(frame), timing)
     store.clear()
     echo(summary(run, frame, compile_s, run_s, path))
