@@ -2,15 +2,18 @@
 
 import json
 import os
+import re
+import subprocess
+import sys
 
 import numpy as np
 import pandas as pd
 import pytest
 
 from vrmpo import train
-from vrmpo.checkpoint import DIRECTORY
+from vrmpo.checkpoint import DIRECTORY, Checkpoints
 from vrmpo.config import ConfigError
-from vrmpo.results import METRICS_FILE, RUN_FILE
+from vrmpo.results import INCOMPLETE_FILE, METRICS_FILE, RUN_FILE, Stopped
 
 QUIET = {"echo": lambda line: None}
 OFF_POLICY = ("env=pendulum", "budget.env_steps=240", "algo.epoch_steps=60", "algo.num_envs=2", "algo.start_steps=20",
@@ -123,3 +126,78 @@ def test_a_grid_whose_every_run_diverges_stops_early(run_config, tmp_path):
     assert set(frame.status) == {"diverged"} and frame.iteration.max() < 20
     assert any("every run has diverged; stopping after chunk 1/20" in ln for ln in lines)
     assert json.loads((tmp_path / RUN_FILE).read_text())["timing"]["chunks_run"] == 1
+
+
+def _failing_save(monkeypatch, error: BaseException, at_call: int):
+    """Makes the ``at_call``-th checkpoint save raise ``error``, as a full disk would."""
+    save, calls = Checkpoints.save, []
+
+    def failing(self, *args):
+        calls.append(1)
+        if len(calls) == at_call:
+            raise error
+        return save(self, *args)
+
+    monkeypatch.setattr(Checkpoints, "save", failing)
+
+
+def test_a_failed_save_keeps_the_last_checkpoint_and_the_rows_so_far_and_resume_completes(run_config, tmp_path,
+                                                                                          monkeypatch):
+    overrides = ("algo=vrmpo", "num_seeds=2", "budget.trajectories=240", "checkpoint.chunks=4", "checkpoint.every=1")
+    whole = train.run(run_config(*overrides), tmp_path / "whole", **QUIET)
+    _failing_save(monkeypatch, OSError(28, "No space left on device"), at_call=2)
+    cut = tmp_path / "cut"
+    with pytest.raises(Stopped) as stopped:
+        train.run(run_config(*overrides), cut, **QUIET)
+    message = str(stopped.value)
+    assert "\n" not in message
+    assert message.startswith("short_corridor/vrmpo: OSError: [Errno 28] No space left on device, in chunk 2/4; "
+                              f"the rows of 4/7 epochs are in {cut / INCOMPLETE_FILE}; the last checkpoint "
+                              f"(after chunk 1/4) is in {cut / DIRECTORY}"), message
+    assert message.endswith("run the same command with resume=true to go on")
+    assert not (cut / METRICS_FILE).exists() and not (cut / RUN_FILE).exists()
+    rows = pd.read_csv(cut / INCOMPLETE_FILE)
+    expected = pd.read_csv(tmp_path / "whole" / METRICS_FILE)
+    pd.testing.assert_frame_equal(rows, expected[expected.iteration <= rows.iteration.max()].reset_index(drop=True))
+    assert rows.iteration.max() == whole.iteration.max() * 4 // 7
+    monkeypatch.undo()
+    lines = []
+    train.run(run_config(*overrides, "resume=true"), cut, echo=lines.append)
+    assert any("after chunk 1/4" in ln for ln in lines)
+    assert (cut / METRICS_FILE).read_bytes() == (tmp_path / "whole" / METRICS_FILE).read_bytes()
+    assert not (cut / INCOMPLETE_FILE).exists()
+
+
+# vrmpo-train in a subprocess whose checkpoint saves fail from the third on (in-process, Hydra's logging would
+# keep pytest's captured stream)
+FAILING_CLI = """import sys
+from vrmpo import checkpoint, cli
+save, calls = checkpoint.Checkpoints.save, []
+def failing(self, *args):
+    calls.append(1)
+    if len(calls) == 3:
+        raise {error}
+    return save(self, *args)
+checkpoint.Checkpoints.save = failing
+sys.argv[0] = "vrmpo-train"
+cli.main()
+"""
+
+
+@pytest.mark.parametrize(("error", "status", "line"), [
+    ("OSError(28, 'No space left on device')", 1,
+     (r"vrmpo-train: error: short_corridor/mpo: OSError: \[Errno 28\] No space left on device, in chunk 3/4; the "
+      r"rows of 60/80 epochs are in .*metrics.incomplete.csv; the last checkpoint \(after chunk 2/4\) is in .*; "
+      r"run the same command with resume=true to go on")),
+    ("KeyboardInterrupt()", 130,
+     r"vrmpo-train: interrupted; run the same command with resume=true to go on from the last checkpoint")])
+def test_vrmpo_train_ends_a_failed_or_interrupted_run_with_one_line(error, status, line, tmp_path):
+    args = ["algo=mpo", "num_seeds=2", "budget.trajectories=80", "checkpoint.chunks=4", "checkpoint.every=1",
+            f"hydra.run.dir={tmp_path}"]
+    res = subprocess.run([sys.executable, "-c", FAILING_CLI.format(error=error), *args], check=False,
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == status, res.stderr
+    err = res.stderr.strip().splitlines()
+    assert len(err) == 1 and re.fullmatch(line, err[0]), err
+    assert "stopped in chunk 3/4" in res.stdout
+    assert (tmp_path / INCOMPLETE_FILE).is_file() and list((tmp_path / DIRECTORY).glob("*/2"))

@@ -4,7 +4,9 @@ reads back.
 A checkpoint holds every leaf of the ``loop.State`` (parameters, optimiser and
 estimator states, replay memory, env states, the epoch keys, the divergence
 marks) and the metrics of the chunks run so far, under a directory named by the
-config's key. orbax writes each save to a temporary directory and renames it
+config's key. Zero-size leaves (brax's MJX states hold dozens of shape-(0,)
+arrays), which orbax refuses to write, are left out and rebuilt from the
+template on restore: their shape and dtype are all they hold. orbax writes each save to a temporary directory and renames it
 when complete, so a run killed mid-save leaves the previous checkpoint intact.
 """
 
@@ -45,9 +47,12 @@ class Checkpoints:
         """Saves ``state`` after ``chunks`` chunks, with the metrics so far (each [G, epochs done, ...])."""
         # on the host: a grid split across devices is saved as one array per leaf (vrmpo.shard)
         leaves = [np.asarray(jax.random.key_data(x) if _is_key(x) else x) for x in jax.tree.leaves(state)]
-        meta = {"key": self.key, "chunks": chunks, "metrics": sorted(metrics)}
+        kept = {str(i): leaf for i, leaf in enumerate(leaves) if leaf.size}
+        meta = {"key": self.key, "chunks": chunks, "metrics": sorted(metrics),
+                "empty": {str(i): [str(leaf.dtype), list(leaf.shape)] for i, leaf in enumerate(leaves)
+                          if not leaf.size}}
         self._open().save(chunks, args=ocp.args.Composite(
-            state=ocp.args.StandardSave({"leaves": leaves, "metrics": metrics}), meta=ocp.args.JsonSave(meta)))
+            state=ocp.args.StandardSave({"leaves": kept, "metrics": metrics}), meta=ocp.args.JsonSave(meta)))
         self._open().wait_until_finished()
 
     def restore(self, template: loop.State) -> tuple[int, loop.State, dict[str, np.ndarray]] | None:
@@ -65,11 +70,16 @@ class Checkpoints:
         meta = manager.restore(step, args=ocp.args.Composite(meta=ocp.args.JsonRestore())).meta
         saved = manager.restore(step, args=ocp.args.Composite(state=ocp.args.StandardRestore())).state
         expected, treedef = jax.tree.flatten(template)
-        leaves = saved["leaves"]
-        if meta.get("key") != self.key or len(leaves) != len(expected):
+        kept, empty = saved.get("leaves", {}), meta.get("empty", {})
+        if meta.get("key") != self.key or sorted(int(i) for i in [*kept, *empty]) != list(range(len(expected))):
             raise ConfigError(f"the checkpoint at {self.path} is not this config's; delete it or set resume=false")
         restored = []
-        for have, want in zip(leaves, expected):
+        for i, want in enumerate(expected):
+            if str(i) in empty:
+                dtype, shape = empty[str(i)]
+                have = np.zeros(shape, np.dtype(dtype))
+            else:
+                have = np.asarray(kept[str(i)])
             if _is_key(want):
                 have = jax.random.wrap_key_data(have)  # the default impl, as Grid.keys makes them
             if have.shape != want.shape or have.dtype != want.dtype:

@@ -2,7 +2,10 @@
 
 User errors (an unknown group option or key, a bad value, an output dir that
 cannot be created or written) end with one line on stderr and exit status 2;
-nothing is trained and no CSV is written. That holds for every launcher: a job
+nothing is trained and no CSV is written. A run that fails once training has
+begun (a failed save, a full disk) ends with one line and exit status 1, and
+Ctrl-C with one line and 130; either keeps the last checkpoint and writes the
+rows so far to metrics.incomplete.csv, and resume=true goes on from there. That holds for every launcher: a job
 that fails validation, in this process or in a joblib, Ray or submitit worker,
 hands its one line back to this process, which prints it.
 """
@@ -39,14 +42,17 @@ _MAIN_PID: int | None = None  # the process main() runs in; jobs elsewhere are w
 
 
 class _Abort(BaseException):
-    """Carries a ConfigError past Hydra's job wrapper (which reports every Exception at length) when
-    the job runs in main()'s process or a joblib worker (loky re-raises it here), so a multirun stops
-    at its first bad job."""
+    """Carries a one-line error (message, exit status) past Hydra's job wrapper (which reports every
+    Exception at length) when the job runs in main()'s process or a joblib worker (loky re-raises it
+    here), so a multirun stops at its first bad job."""
 
 
 class _JobAbort(Exception):
     """The same from any other launcher's worker (Ray, submitit), which a BaseException would crash:
     Hydra keeps it in the job's return, which comes back pickled and is re-raised here."""
+
+
+USER_ERROR, RUN_FAILED, INTERRUPTED = 2, 1, 130  # exit statuses
 
 
 class _HoldJobLine:
@@ -73,11 +79,12 @@ class _HoldJobLine:
 def _app(cfg: DictConfig) -> None:
     logging.getLogger().setLevel(logging.WARNING)  # Hydra's job logging is INFO; jax and mjx chat there
     if (problem := _unwritable(HydraConfig.get().runtime.output_dir)) is not None:
-        raise (_Abort if os.getpid() == _MAIN_PID else _JobAbort)(problem)  # fail fast, before any import
+        raise (_Abort if os.getpid() == _MAIN_PID else _JobAbort)(problem, USER_ERROR)  # fail fast, before any import
     cores = share_machine()  # before JAX starts: gymnax and the envs initialise it on import
     if cores is not None:
         print(f"joblib worker {os.getpid()}: CPU cores {list(cores)}, no GPU preallocation")
     from vrmpo.config import ConfigError, from_hydra
+    from vrmpo.results import Stopped
 
     try:
         run = from_hydra(cfg)
@@ -86,9 +93,10 @@ def _app(cfg: DictConfig) -> None:
         hydra_cfg = HydraConfig.get()
         multirun = hydra_cfg.mode == RunMode.MULTIRUN  # resume=true looks for results in the whole sweep
         train.run(run, hydra_cfg.runtime.output_dir, root=hydra_cfg.sweep.dir if multirun else None)
-    except ConfigError as error:
+    except (ConfigError, Stopped) as error:
         here = os.getpid() == _MAIN_PID or HydraConfig.get().launcher.get("_target_") == JOBLIB_LAUNCHER
-        raise (_Abort if here else _JobAbort)(str(error)) from None
+        status = USER_ERROR if isinstance(error, ConfigError) else RUN_FAILED
+        raise (_Abort if here else _JobAbort)(str(error), status) from None
 
 
 def _dir_problem(key: str, error: OSError) -> str:
@@ -160,18 +168,28 @@ def main() -> None:
     sys.stderr = hold = _HoldJobLine(stderr)
     try:
         _app()
-    except (_Abort, _JobAbort, HydraException, OmegaConfBaseException) as error:
-        if full_error and not isinstance(error, _Abort | _JobAbort):
+    except (_Abort, _JobAbort) as error:
+        message, status = error.args
+        print(f"vrmpo-train: error: {message}", file=stderr)
+        sys.exit(status)
+    except (HydraException, OmegaConfBaseException) as error:
+        if full_error:
             stderr.write("".join(hold.held))
             raise
         print(f"vrmpo-train: error: {one_line(error)}", file=stderr)
-        sys.exit(2)
+        sys.exit(USER_ERROR)
+    except KeyboardInterrupt:
+        if full_error:
+            raise
+        print("vrmpo-train: interrupted; run the same command with resume=true to go on from the last "
+              "checkpoint", file=stderr)
+        sys.exit(INTERRUPTED)
     except Exception as error:
         if full_error or (problem := _setup_os_error(error)) is None:
             stderr.write("".join(hold.held))
             raise
         print(f"vrmpo-train: error: {problem}", file=stderr)
-        sys.exit(2)
+        sys.exit(USER_ERROR)
     except BaseException:
         stderr.write("".join(hold.held))
         raise

@@ -13,6 +13,12 @@ import numpy as np
 import pandas as pd
 
 METRICS_FILE = "metrics.csv"
+INCOMPLETE_FILE = "metrics.incomplete.csv"  # the rows trained before a run stopped early (Stopped)
+
+
+class Stopped(Exception):
+    """A run that failed after training began (a failed save, a full disk, a library's error); its one-line
+    message says what failed and where the rows so far and the last checkpoint are."""
 
 
 def tidy(metrics: dict[str, np.ndarray], grid: dict[str, np.ndarray], constants: dict[str, object]) -> pd.DataFrame:

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import itertools
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import jax
@@ -19,7 +19,17 @@ from vrmpo.algos import loop, pg
 from vrmpo.algos.forms import EPOCH_FORMS
 from vrmpo.checkpoint import Checkpoints
 from vrmpo.config import ConfigError, RunConfig
-from vrmpo.results import METRICS_FILE, RUN_FILE, find_complete, tidy, tidy_epochs, write_csv, write_record
+from vrmpo.results import (
+    INCOMPLETE_FILE,
+    METRICS_FILE,
+    RUN_FILE,
+    Stopped,
+    find_complete,
+    tidy,
+    tidy_epochs,
+    write_csv,
+    write_record,
+)
 
 
 @dataclass(frozen=True)
@@ -90,9 +100,10 @@ def run(run: RunConfig, out_dir: str | Path, echo=print, root: str | Path | None
         return pd.read_csv(done / METRICS_FILE)
     grid = make_grid(run)
     split = shard.split(len(grid), run.devices)
-    program, static = build(run)
+    start = time.perf_counter()
+    built = _built(run, grid, split)
+    program, static, length, num_chunks = built.program, built.static, built.length, built.num_chunks
     by_epoch = run.algo.form in EPOCH_FORMS
-    length, num_chunks = chunking(program.epochs, run.chunks)
     runs = (f"{len(grid)} runs ({run.num_seeds} seeds x {len(run.sweep_p)} p x {len(run.sweep_lr)} lr) "
             f"{split.describe()}")
     if by_epoch:
@@ -102,47 +113,113 @@ def run(run: RunConfig, out_dir: str | Path, echo=print, root: str | Path | None
     else:
         echo(f"compiling {name}: {runs}, {static.epochs * static.steps_per_epoch} iterations each, "
              f"in {num_chunks} chunks")
-    start = time.perf_counter()
     keys, hp = grid.keys(), grid.hparams()
     store = Checkpoints(root, run.key)
-    restored = store.restore(jax.eval_shape(program.init, keys, hp)) if run.resume else None
+    restored = store.restore(built.template) if run.resume else None
     keys, hp = split.pad(keys), split.pad(hp)
     if restored is None:
         store.clear()  # a stale checkpoint of this config must not mix with a fresh run
-        done, state, pieces = 0, split.init(program)(keys, hp), []
+        done, state, pieces = 0, built.init(keys, hp), []
     else:
         done, state, saved = restored
         state, pieces = split.pad_state(state), [saved]
         echo(f"  resuming from {store.path} after chunk {done}/{num_chunks}")
-    compiled = split.chunk(program, length).lower(state, hp).compile()
+    if built.chunk is None:
+        built.chunk = split.chunk(program, length).lower(state, hp).compile()
+    compiled = built.chunk
     compile_s = time.perf_counter() - start
     latest = "eval_return_mean" if by_epoch else "return_mean"
-    ran = 0  # chunks run by this call: fewer than num_chunks - done if every run diverges
-    for c in range(done, num_chunks):
-        state, metrics = compiled(state, hp)
-        ran += 1
-        pieces.append(split.take(jax.device_get(metrics)))
-        epochs = min((c + 1) * length, program.epochs)
-        diverged = split.take(np.asarray(state.diverged)) > 0
-        echo(_progress(static, by_epoch, epochs, split.take(np.asarray(state.env_steps, np.int64)), diverged,
-                       pieces[-1][latest][:, epochs - c * length - 1], time.perf_counter() - start - compile_s))
-        if diverged.all():
-            echo(f"  every run has diverged; stopping after chunk {c + 1}/{num_chunks}")
-            break
-        if run.checkpoint_every and (c + 1) % run.checkpoint_every == 0 and c + 1 < num_chunks:
-            pieces = [_concat(pieces)]
-            store.save(c + 1, split.take(state), pieces[0])
+    ran, saved_at, at = 0, done, done + 1  # chunks run by this call: fewer than num_chunks - done if every run diverges
+    try:
+        for c in range(done, num_chunks):
+            at = c + 1  # the chunk being run or saved
+            state, metrics = compiled(state, hp)
+            ran += 1
+            pieces.append(split.take(jax.device_get(metrics)))
+            epochs = min((c + 1) * length, program.epochs)
+            diverged = split.take(np.asarray(state.diverged)) > 0
+            echo(_progress(static, by_epoch, epochs, split.take(np.asarray(state.env_steps, np.int64)), diverged,
+                           pieces[-1][latest][:, epochs - c * length - 1], time.perf_counter() - start - compile_s))
+            if diverged.all():
+                echo(f"  every run has diverged; stopping after chunk {c + 1}/{num_chunks}")
+                break
+            if run.checkpoint_every and (c + 1) % run.checkpoint_every == 0 and c + 1 < num_chunks:
+                pieces = [_concat(pieces)]
+                store.save(c + 1, split.take(state), pieces[0])
+                saved_at = c + 1
+    except BaseException as error:  # a kill (Ctrl-C) or a failure: keep what was trained, say where it is
+        kept = _keep_incomplete(run, built, grid, pieces, state, split, out_dir)
+        where = (f"the last checkpoint (after chunk {saved_at}/{num_chunks}) is in {store.path}" if saved_at else
+                 "no checkpoint was saved yet")
+        rows = f"the rows of {kept[1]}/{program.epochs} epochs are in {kept[0]}" if kept else "no epoch finished"
+        echo(f"  {name} stopped in chunk {at}/{num_chunks}: {rows}; {where}; "
+             f"run the same command with resume=true to go on")
+        if isinstance(error, Exception):
+            message = str(error).strip().splitlines()[0] if str(error).strip() else ""
+            raise Stopped(f"{name}: {type(error).__name__}{': ' + message if message else ''}, in chunk "
+                          f"{at}/{num_chunks}; {rows}; {where}; run the same command with "
+                          f"resume=true to go on") from error
+        raise
     run_s = time.perf_counter() - start - compile_s
-    metrics = {k: v[:, :program.epochs].reshape(len(grid), -1) for k, v in _concat(pieces).items()}
+    metrics = _metrics(pieces, program.epochs, len(grid))
     frame = to_frame(run, static, grid, metrics, split.take(np.asarray(state.diverged)))
     (out_dir / RUN_FILE).unlink(missing_ok=True)  # the record of what was here: until the new one, incomplete
     path = write_csv(frame, out_dir / METRICS_FILE)
+    (out_dir / INCOMPLETE_FILE).unlink(missing_ok=True)
     timing = {"devices": split.devices, "platform": split.platform, "padded_runs": split.padded,
               "compile_s": round(compile_s, 3), "run_s": round(run_s, 3), "chunks_run": ran}
     write_record(out_dir, run.key, asdict(run), diverged_runs(frame), timing)
     store.clear()
     echo(summary(run, frame, compile_s, run_s, path))
     return frame
+
+
+@dataclass
+class _Built:
+    """A config's traced program: ``init`` jitted, ``chunk`` compiled on first use, ``template`` the
+    abstract unpadded ``State`` (what a checkpoint must match)."""
+
+    program: loop.Program
+    static: object
+    length: int  # epochs per chunk
+    num_chunks: int
+    init: object
+    template: loop.State
+    chunk: object = None
+
+
+_LAST: dict[str, _Built] = {}  # the last config's, so that a run resumed (or rerun with other seeds) in the same
+# process reuses it: tracing an MJX program takes a minute on the CPU
+
+
+def _built(run: RunConfig, grid: Grid, split: shard.Split) -> _Built:
+    """The program of ``run``, traced once per process for every run that differs from it only in its seeds,
+    ``resume`` or ``checkpoint.every`` (which enter as arguments or not at all)."""
+    token = repr((replace(run, seed=0, resume=False, checkpoint_every=0, key=""), split.devices))
+    if token in _LAST:
+        return _LAST[token]
+    program, static = build(run)
+    length, num_chunks = chunking(program.epochs, run.chunks)
+    template = jax.eval_shape(program.init, grid.keys(), grid.hparams())
+    _LAST.clear()
+    _LAST[token] = _Built(program, static, length, num_chunks, split.init(program), template)
+    return _LAST[token]
+
+
+def _keep_incomplete(run, built: _Built, grid, pieces, state, split, out_dir: Path) -> tuple[Path, int] | None:
+    """Writes the epochs trained so far to ``out_dir/metrics.incomplete.csv``: (its path, epochs), or None if
+    none finished."""
+    if not pieces:
+        return None
+    metrics = _metrics(pieces, built.program.epochs, len(grid))
+    frame = to_frame(run, built.static, grid, metrics, split.take(np.asarray(jax.device_get(state.diverged))))
+    epochs = min(sum(next(iter(p.values())).shape[1] for p in pieces), built.program.epochs)
+    return write_csv(frame, out_dir / INCOMPLETE_FILE), epochs
+
+
+def _metrics(pieces: list[dict[str, np.ndarray]], epochs: int, members: int) -> dict[str, np.ndarray]:
+    """The chunks' metrics, the padding past the K-th epoch cut: each [G, rows per run]."""
+    return {k: v[:, :epochs].reshape(members, -1) for k, v in _concat(pieces).items()}
 
 
 def _concat(pieces: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
