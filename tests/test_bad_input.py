@@ -86,6 +86,9 @@ CASES = [
      [E("hydra.run.dir: cannot create or write {tmp}/file/out (Not a directory); it must be a directory you can write")]),
     ("run.dir-is-a-file", ["hydra.run.dir={tmp}/file"],
      [E("hydra.run.dir: cannot create or write {tmp}/file (File exists); it must be a directory you can write")]),
+    ("run.dir-empty", ["hydra.run.dir="],  # Hydra would write into the current directory
+     [E("hydra.run.dir is empty; give it a directory for the run's files (or leave it out for the default)") + "$"]),
+    ("sweep.dir-empty", ["-m", "seed=0,1", "hydra.sweep.dir="], [E("hydra.sweep.dir is empty; give it a directory")]),
     # multirun: the first bad job stops the sweep with the same one line
     ("multirun-bad-value", ["-m", "algo.lr=0,-1"], [E("algo.lr must be > 0.0, got 0.0")]),
     ("multirun-sweep.dir-under-a-file", ["-m", "seed=0,1", "hydra.sweep.dir={tmp}/file/sweep"],
@@ -104,6 +107,10 @@ IN_PROCESS = [
      [E("budget.trajectories=10 is below one epoch of 32 trajectories (algo.big_batch + algo.inner_steps * "
         "algo.batch)")]),
     ("env_steps=0", ["env=pendulum", "budget.env_steps=0"], [E("budget.env_steps must be >= 1, got 0")]),
+    ("env_steps-within-the-warm-up", ["env=pendulum", "algo=td3", "budget.env_steps=1000", "algo.epoch_steps=500",
+                                      "algo.start_steps=1000"],
+     [E("budget.env_steps=1000 is not above algo.start_steps=1000: the run would only take random actions and "
+        "never learn")]),
     ("devices=1.5", ["devices=1.5"], [E("devices must be an integer >= 1, got 1.5")]),
 ]
 

@@ -1,5 +1,7 @@
 """vrmpo-train as a user runs it: defaults, overrides, multirun, --help, bad input, a killed run."""
 
+import importlib.metadata
+import json
 import os
 import signal
 import subprocess
@@ -11,6 +13,8 @@ import numpy as np
 import pandas as pd
 import pytest
 import yaml
+
+import vrmpo
 
 CLI = [sys.executable, "-m", "vrmpo.cli"]
 SMALL = ["num_seeds=2", "budget.trajectories=40"]
@@ -31,6 +35,26 @@ def test_run_writes_csv_config_and_summary(tmp_path):
     assert (out / ".hydra" / "config.yaml").is_file()
     last = res.stdout.strip().splitlines()[-1]
     assert "short_corridor/vrmpo" in last and "metrics.csv" in last
+    assert "(budget.trajectories=40 rounded down to 32: whole epochs of 32)" in res.stdout.splitlines()[0]
+    assert "(std over runs)" in last
+    logged = [ln.split("] ", 1)[1] for ln in (out / "vrmpo-train.log").read_text().splitlines()]
+    assert logged == res.stdout.strip("\n").splitlines()  # the log file holds what the run printed
+    made = json.loads((out / "run.json").read_text())["provenance"]
+    head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).parent, capture_output=True, text=True,
+                          check=True).stdout.strip()
+    from_checkout = Path(vrmpo.__file__).resolve().parent == Path(__file__).resolve().parents[1] / "vrmpo"
+    assert made["version"] == importlib.metadata.version("vrmpo")
+    assert made["commit"] == (head if from_checkout else None)  # an installed wheel has no commit to name
+    assert made["backend"] == "cpu" and made["devices"] == ["cpu"] and made["jax"] == importlib.metadata.version("jax")
+
+
+@pytest.mark.parametrize("command", ["vrmpo-train", "vrmpo-report"])
+def test_version(command, tmp_path):
+    module = "vrmpo.cli" if command == "vrmpo-train" else "vrmpo.report"
+    code = f"import sys; sys.argv[0] = {command!r}; from {module} import main; main()"
+    res = subprocess.run([sys.executable, "-c", code, "--version"], capture_output=True, text=True, check=False,
+                         cwd=tmp_path)
+    assert res.returncode == 0 and res.stdout.strip() == f"{command} {importlib.metadata.version('vrmpo')}"
 
 
 def test_multirun(tmp_path):

@@ -12,6 +12,7 @@ hands its one line back to this process, which prints it.
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import logging
 import os
@@ -92,11 +93,34 @@ def _app(cfg: DictConfig) -> None:
 
         hydra_cfg = HydraConfig.get()
         multirun = hydra_cfg.mode == RunMode.MULTIRUN  # resume=true looks for results in the whole sweep
-        train.run(run, hydra_cfg.runtime.output_dir, root=hydra_cfg.sweep.dir if multirun else None)
+        with _echo(Path(hydra_cfg.runtime.output_dir) / f"{hydra_cfg.job.name}.log") as echo:
+            train.run(run, hydra_cfg.runtime.output_dir, echo=echo, root=hydra_cfg.sweep.dir if multirun else None)
     except (ConfigError, Stopped) as error:
         here = os.getpid() == _MAIN_PID or HydraConfig.get().launcher.get("_target_") == JOBLIB_LAUNCHER
         status = USER_ERROR if isinstance(error, ConfigError) else RUN_FAILED
         raise (_Abort if here else _JobAbort)(str(error), status) from None
+
+
+@contextlib.contextmanager
+def _echo(log_file: Path):
+    """What the run says, printed and appended to the job's log file (Hydra's job logging leaves it empty:
+    its root logger is held at WARNING here, since jax and mjx chat at INFO)."""
+    logger = logging.getLogger("vrmpo.run")
+    handler = logging.FileHandler(log_file)
+    handler.setFormatter(logging.Formatter("[%(asctime)s] %(message)s"))
+    logger.addHandler(handler)
+    logger.setLevel(logging.INFO)
+    logger.propagate = False
+
+    def echo(line: str) -> None:
+        print(line, flush=True)
+        logger.info(line)
+
+    try:
+        yield echo
+    finally:
+        logger.removeHandler(handler)
+        handler.close()
 
 
 def _dir_problem(key: str, error: OSError) -> str:
@@ -106,6 +130,11 @@ def _dir_problem(key: str, error: OSError) -> str:
 
 def _unwritable(out_dir: str) -> str | None:
     """The one-line problem with writing into the job's output dir, or None."""
+    hydra_cfg = HydraConfig.get()
+    key, value = (("hydra.sweep.dir", hydra_cfg.sweep.dir) if hydra_cfg.mode == RunMode.MULTIRUN else
+                  ("hydra.run.dir", hydra_cfg.run.dir))
+    if not str(value).strip():  # Hydra would write into the current directory
+        return f"{key} is empty; give it a directory for the run's files (or leave it out for the default)"
     try:
         tempfile.TemporaryFile(dir=out_dir).close()
     except OSError as error:
@@ -161,6 +190,11 @@ def one_line(error: BaseException) -> str:
 
 def main() -> None:
     global _MAIN_PID
+    if sys.argv[1:] == ["--version"]:  # Hydra's own parser has no such flag
+        from vrmpo.results import version
+
+        print(f"vrmpo-train {version()}")
+        return
     _MAIN_PID = os.getpid()
     full_error = os.environ.get("HYDRA_FULL_ERROR") == "1"
     os.environ["HYDRA_FULL_ERROR"] = "1"  # let errors reach us instead of Hydra's multi-line report

@@ -108,6 +108,10 @@ class RunConfig:
             if epochs < 1:
                 raise ConfigError(f"budget.env_steps={self.env_steps} is below one epoch of "
                                   f"algo.epoch_steps={a.epoch_steps}")
+            start = getattr(a.settings, "start_steps", 0)  # the off-policy forms' uniform-random warm-up
+            if self.env_steps <= start:
+                raise ConfigError(f"budget.env_steps={self.env_steps} is not above algo.start_steps={start}: "
+                                  f"the run would only take random actions and never learn")
             return EPOCH_FORMS[a.form].static(**vars(a.settings), epochs=epochs, horizon=self.env.horizon,
                                               iterations=a.epoch_steps // a.settings.steps_per_iteration)
         per_epoch = a.big_batch + a.inner_steps * a.batch

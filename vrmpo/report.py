@@ -20,7 +20,7 @@ import pandas as pd
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from vrmpo.results import atomic, read_runs, write_csv
+from vrmpo.results import atomic, read_runs, version, write_csv
 
 CONFIG_COLUMNS = ("env", "backend", "algo", "form", "estimator", "gradient", "actor_loss", "mirror", "step_size", "p",
                   "lr", "gamma")
@@ -258,6 +258,7 @@ def _parser() -> _Parser:
                "left out, and listed in diverged.{md,tex,csv}.")
     parser.add_argument("runs_dir", metavar="RUNS_DIR", type=Path,
                         help="directory searched recursively for metrics.csv files")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {version()}")
     parser.add_argument("--out", metavar="DIR", type=Path,
                         help="where the tables and the plot go (default: RUNS_DIR/report)")
     parser.add_argument("--metric", default="return_mean",

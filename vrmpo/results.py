@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import importlib.metadata
 import json
 import os
+import subprocess
 import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -111,10 +113,39 @@ def read_runs(root: str | os.PathLike) -> pd.DataFrame:
 RUN_FILE = "run.json"  # beside a complete metrics.csv: its config key, the config and the diverged runs
 
 
+def version() -> str:
+    """The installed package's version."""
+    return importlib.metadata.version("vrmpo")
+
+
+def provenance() -> dict:
+    """What made a result: the package version, the git commit of the checkout it ran from (None when
+    installed from a wheel; ``dirty`` if it had uncommitted changes), jax's version, backend and devices."""
+    import jax
+
+    here = Path(__file__).resolve().parent
+
+    def git(*args) -> str | None:
+        try:
+            done = subprocess.run(["git", "-C", str(here), *args], capture_output=True, text=True, timeout=10,
+                                  check=False)
+        except (OSError, subprocess.TimeoutExpired):
+            return None
+        return done.stdout.strip() if done.returncode == 0 else None
+
+    top = git("rev-parse", "--show-toplevel")
+    checkout = top is not None and (Path(top) / "vrmpo") == here
+    status = git("status", "--porcelain", "--untracked-files=no") if checkout else None
+    return {"version": version(), "commit": git("rev-parse", "HEAD") if checkout else None,
+            "dirty": bool(status) if checkout else None, "jax": jax.__version__, "backend": jax.default_backend(),
+            "devices": [d.device_kind for d in jax.devices()]}
+
+
 def write_record(out_dir: str | os.PathLike, key: str, config: dict, diverged: list[dict], timing: dict) -> Path:
     """Marks ``out_dir/metrics.csv`` complete (written after it, atomically): the results of ``key``, with
-    how they were computed (``timing``: devices, compile and run seconds)."""
-    record = {"key": key, "metrics": METRICS_FILE, "diverged": diverged, "timing": timing, "config": config}
+    how they were computed (``timing``: devices, compile and run seconds; ``provenance``)."""
+    record = {"key": key, "metrics": METRICS_FILE, "diverged": diverged, "timing": timing,
+              "provenance": provenance(), "config": config}
     return write_text(Path(out_dir) / RUN_FILE, json.dumps(record, indent=1, default=str) + "\n")
 
 

@@ -111,7 +111,10 @@ def run(run: RunConfig, out_dir: str | Path, echo=print, root: str | Path | None
              f"{runs}, {static.epochs} epochs of {static.steps_per_epoch} env steps "
              f"({static.iterations} iterations of {static.steps_per_iteration}) each, in {num_chunks} chunks")
     else:
-        echo(f"compiling {name}: {runs}, {static.epochs * static.steps_per_epoch} iterations each, "
+        per_epoch = static.big_batch + static.inner_steps * static.batch
+        rounded = (f" (budget.trajectories={run.trajectories} rounded down to {static.epochs * per_epoch}: whole "
+                   f"epochs of {per_epoch})" if static.epochs * per_epoch != run.trajectories else "")
+        echo(f"compiling {name}: {runs}, {static.epochs * static.steps_per_epoch} iterations each{rounded}, "
              f"in {num_chunks} chunks")
     keys, hp = grid.keys(), grid.hparams()
     store = Checkpoints(root, run.key)
@@ -301,5 +304,5 @@ def summary(run: RunConfig, frame: pd.DataFrame, compile_s: float, run_s: float,
         named = "; ".join(", ".join(f"{k} {v:g}" for k, v in r.items()) for r in gone[:8])
         failed += f"; {len(gone)} diverged and stopped ({named}{'; ...' if len(gone) > 8 else ''})"
     return (f"{run.env.name}/{run.algo.name}: {value} over the last 10% = {ok.mean():.3f} "
-            f"+- {ok.std(ddof=0):.3f} across {len(ok)} runs{failed}, {budget} each; "
+            f"+- {ok.std(ddof=0):.3f} (std over runs) across {len(ok)} runs{failed}, {budget} each; "
             f"compile {compile_s:.1f}s, run {run_s:.1f}s -> {path}")
