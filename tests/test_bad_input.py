@@ -91,6 +91,9 @@ CASES = [
     ("sweep.dir-empty", ["-m", "seed=0,1", "hydra.sweep.dir="], [E("hydra.sweep.dir is empty; give it a directory")]),
     # multirun: the first bad job stops the sweep with the same one line
     ("multirun-bad-value", ["-m", "algo.lr=0,-1"], [E("algo.lr must be > 0.0, got 0.0")]),
+    ("multirun-overlapping-seeds", ["-m", "seed=0,1", "num_seeds=2", "algo=mpo,vrmpo"],
+     [E("seed=0,1 with num_seeds=2 gives jobs overlapping seeds (0-1 and 1-2); seed is the first of num_seeds "
+        "consecutive seeds: write num_seeds=1 with seed=0,1, or seed=0,2") + "$"]),
     ("multirun-sweep.dir-under-a-file", ["-m", "seed=0,1", "hydra.sweep.dir={tmp}/file/sweep"],
      [E("hydra.sweep.dir: cannot create or write {tmp}/file/sweep (Not a directory)")]),
 ]

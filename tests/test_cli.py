@@ -48,6 +48,16 @@ def test_run_writes_csv_config_and_summary(tmp_path):
     assert made["backend"] == "cpu" and made["devices"] == ["cpu"] and made["jax"] == importlib.metadata.version("jax")
 
 
+@pytest.mark.parametrize(("args", "line"), [
+    (["algo=mpo,vrmpo", "seed=0,1"], "seed=0,1 with num_seeds=8 gives jobs overlapping seeds (0-7 and 1-8)"),
+    (["+experiment=figure2", "seed=0,3"], "seed=0,3 with num_seeds=5 gives jobs overlapping seeds (0-4 and 3-7)")])
+def test_a_multirun_whose_jobs_share_seeds_is_refused_before_anything_runs(args, line, tmp_path):
+    """num_seeds from the config's default, or from a preset, as the jobs would compose it."""
+    res = cli("-m", *args, f"hydra.sweep.dir={tmp_path / 'sweep'}", cwd=tmp_path)
+    assert res.returncode == 2 and res.stderr.startswith(f"vrmpo-train: error: {line}; seed is the first of")
+    assert len(res.stderr.splitlines()) == 1 and not (tmp_path / "sweep").exists()
+
+
 @pytest.mark.parametrize("command", ["vrmpo-train", "vrmpo-report"])
 def test_version(command, tmp_path):
     module = "vrmpo.cli" if command == "vrmpo-train" else "vrmpo.report"

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import contextlib
 import importlib
+import itertools
 import logging
 import os
 import re
@@ -23,7 +24,9 @@ import traceback
 from pathlib import Path
 
 import hydra
+from hydra import compose, initialize_config_dir
 from hydra.core.hydra_config import HydraConfig
+from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.errors import HydraException
 from hydra.types import RunMode
 from omegaconf import DictConfig
@@ -188,6 +191,38 @@ def one_line(error: BaseException) -> str:
     return " ".join(lines) or type(error).__name__
 
 
+def _overlapping_seeds(args: list[str]) -> str | None:
+    """The one-line problem with a multirun whose jobs would train the same seeds (``seed`` is the first of
+    ``num_seeds`` consecutive seeds, so ``seed=0,1`` with ``num_seeds=8`` trains seeds 1-7 twice), or None."""
+    if not {"-m", "--multirun"} & set(args):
+        return None
+    try:
+        parsed = OverridesParser.create().parse_overrides([a for a in args if not a.startswith("-")])
+    except HydraException:
+        return None  # the run itself reports it
+    values = {o.key_or_group: (list(o.sweep_string_iterator()) if o.is_sweep_override()
+                               else [o.get_value_element_as_str()]) for o in parsed}
+    if "num_seeds" not in values:
+        first = [f"{o.get_key_element()}={values[o.key_or_group][0]}" for o in parsed
+                 if not o.key_or_group.startswith("hydra")]
+        try:
+            with initialize_config_dir(config_dir=_conf_dir(), version_base="1.3"):
+                values["num_seeds"] = [str(compose("config", overrides=first).num_seeds)]
+        except Exception:  # noqa: BLE001  (a bad override: the run itself reports it)
+            return None
+    try:
+        pairs = sorted({(int(s), int(n)) for s in values.get("seed", ["0"]) for n in values["num_seeds"]})
+    except ValueError:
+        return None
+    for (a, n), (b, m) in itertools.combinations(pairs, 2):
+        if a < b + m and b < a + n:
+            step = max(n for _, n in pairs)
+            return (f"seed={','.join(values.get('seed', ['0']))} with num_seeds={','.join(values['num_seeds'])} gives "
+                    f"jobs overlapping seeds ({a}-{a + n - 1} and {b}-{b + m - 1}); seed is the first of num_seeds "
+                    f"consecutive seeds: write num_seeds=1 with seed=0,1, or seed=0,{step}")
+    return None
+
+
 def main() -> None:
     global _MAIN_PID
     if sys.argv[1:] == ["--version"]:  # Hydra's own parser has no such flag
@@ -195,6 +230,9 @@ def main() -> None:
 
         print(f"vrmpo-train {version()}")
         return
+    if (problem := _overlapping_seeds(sys.argv[1:])) is not None:
+        print(f"vrmpo-train: error: {problem}", file=sys.stderr)
+        sys.exit(USER_ERROR)
     _MAIN_PID = os.getpid()
     full_error = os.environ.get("HYDRA_FULL_ERROR") == "1"
     os.environ["HYDRA_FULL_ERROR"] = "1"  # let errors reach us instead of Hydra's multi-line report

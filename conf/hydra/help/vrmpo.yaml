@@ -9,7 +9,7 @@ footer: |
     vrmpo-train                                   # Short Corridor, VRMPO, 8 seeds
     vrmpo-train algo=mpo algo.mirror.p=1.5 num_seeds=16
     vrmpo-train algo=reinforce sweep.lr=[0.001,0.003,0.01]
-    vrmpo-train -m algo=mpo,vrmpo algo.mirror.p=1.5,2,3 seed=0,1
+    vrmpo-train -m algo=mpo,vrmpo algo.mirror.p=1.5,2,3 seed=0,8   # seeds 0-7 and 8-15
     vrmpo-train hydra.run.dir=runs/demo
     vrmpo-train env=cartpole algo=vrmpo          # tuned/cartpole_vrmpo.yaml applies
     vrmpo-train env=hopper algo=vrmpo algo.mirror.p=1.5   # Algorithm 3 on MJX Hopper
@@ -17,10 +17,12 @@ footer: |
     vrmpo-train env=cartpole algo=ppo            # tuned/cartpole_ppo.yaml: solves CartPole in ~20k steps
     vrmpo-train env=hopper algo=td3 num_seeds=4  # a Table 2 baseline on MJX Hopper
     vrmpo-train +experiment=figure2              # Figure 2: 3 envs x 5 lr jobs, 5 seeds x 13 p each
-    vrmpo-train -m hydra/launcher=joblib hydra.launcher.n_jobs=2 seed=0,1   # parallel jobs
-    vrmpo-train -m seed=0,1,2 hydra.sweep.dir=sweeps/a resume=true   # rerun a killed sweep: skips
+    vrmpo-train -m hydra/launcher=joblib hydra.launcher.n_jobs=2 seed=0,8   # parallel jobs
+    vrmpo-train -m seed=0,8,16 hydra.sweep.dir=sweeps/a resume=true  # rerun a killed sweep: skips
                                                  # complete jobs, resumes the rest from checkpoints
     vrmpo-train +experiment=figure2 devices=2    # the grid split across 2 GPUs (default: all visible)
+  seed is the first of num_seeds consecutive seeds (seed=8 num_seeds=8: seeds
+  8-15); a multirun's jobs must not overlap (seed=0,8, or num_seeds=1 seed=0,1).
   Read many runs back: vrmpo-report RUNS_DIR (tables and figures; vrmpo-report --help).
   Use --hydra-help for Hydra's own flags (launchers, sweepers, output dirs).
 template: |
