@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# Issue 6's GPU benchmark as one device command (run from the repository root after installing .whl, see
-# ../shared/device/README.md): scripts/bench_gpu.py, then raw MJX hopper stepping with XLA's default and
+# The GPU benchmark in one command (from the repository root of an installed environment on a GPU host):
+# scripts/bench_gpu.py, then raw MJX hopper stepping with XLA's default and
 # with while/conditional command buffers. Everything is written straight into OUT, so a call cut
 # short still brings back the rows measured so far.
 #   scripts/gpu_bench.sh "$OUT" [SECONDS for bench_gpu.py]

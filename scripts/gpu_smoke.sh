@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
-# The GPU readiness check of Algorithm 3 (issue 4), as one command on the GPU machine: raw MJX hopper
-# stepping against the vrmpo-train program at the same batch, then the CLI command itself.
-# Run from the repository root on the device, after installing .whl (../shared/device/README.md):
+# The GPU readiness check of Algorithm 3 in one command: raw MJX hopper stepping against the vrmpo-train
+# program at the same batch, then the CLI command itself.
+# Run from the repository root of an installed environment on a GPU host:
 #   scripts/gpu_smoke.sh "$OUT"     -> bench_mjx.{md,json}, bench.log, gpu.txt, hopper.log (+ hopper_metrics.csv)
 set -uo pipefail
 out=${1:?usage: scripts/gpu_smoke.sh OUT_DIR}

@@ -1,4 +1,4 @@
-"""Table 1 of the paper made empirical (issue 7): trajectories until ||grad J(theta_t)|| <= eps, per estimator.
+"""Table 1 of the paper made empirical: trajectories until ||grad J(theta_t)|| <= eps, per estimator.
 
     python scripts/sample_complexity.py --env short_corridor --out results/sample_complexity/short_corridor
     python scripts/sample_complexity.py --env random_mdp --out results/sample_complexity/random_mdp

@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
-# Issue 9, step 3, as one device command on a host with one or more GPUs (run from the repository root
-# after installing .whl, see ../shared/device/README.md): scripts/bench_shard.py, one Figure 2 job
+# The sharding benchmark on a host with one or more GPUs, in one command (from the repository root of an
+# installed environment): scripts/bench_shard.py, one Figure 2 job
 # (65 runs) on 1, 2, 4, ... of the GPUs, each count timed in this one call. NVLink multicast stays off
-# (KINDS.md): the grid's runs never communicate, but NCCL must not touch it either way.
+# (NCCL_NVLS_ENABLE=0): the grid's runs never communicate, but NCCL must not touch it either way.
 #   scripts/shard_gpu.sh OUT [TRAJECTORIES] [REPEATS]
 # The runs' own dirs stay in .gpu_work/shard; OUT gets gpu.txt, the log and bench_shard.{csv,md}.
 set -uo pipefail

@@ -1,5 +1,5 @@
 # HAPG (Shen et al. 2019): a Hessian-aided recursion (JAX Hessian-vector products), no importance weights.
-# A variance-reduced peer of VRMPO (issue 7): the same loop, batches and mirror map as algo=vrmpo_traj.
+# A variance-reduced peer of VRMPO: the same loop, batches and mirror map as algo=vrmpo_traj.
 defaults:
   - mirror: lp
   - estimator: hapg

@@ -1,5 +1,5 @@
 # PAGE-PG (Gargiani et al. 2022): loopless; each inner step is a big batch with probability refresh_prob.
-# A variance-reduced peer of VRMPO (issue 7): the same loop, batches and mirror map as algo=vrmpo_traj.
+# A variance-reduced peer of VRMPO: the same loop, batches and mirror map as algo=vrmpo_traj.
 defaults:
   - mirror: lp
   - estimator: page_pg

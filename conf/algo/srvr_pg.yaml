@@ -1,5 +1,5 @@
 # SRVR-PG (Xu, Gao and Gu 2020): SARAH for policy gradients with importance weights.
-# A variance-reduced peer of VRMPO (issue 7): the same loop, batches and mirror map as algo=vrmpo_traj.
+# A variance-reduced peer of VRMPO: the same loop, batches and mirror map as algo=vrmpo_traj.
 defaults:
   - mirror: lp
   - estimator: srvr_pg

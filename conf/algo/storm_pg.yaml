@@ -1,5 +1,5 @@
 # STORM-PG (Yuan et al. 2020): single-loop recursive momentum; big batches after the first enter the recursion.
-# A variance-reduced peer of VRMPO (issue 7): the same loop, batches and mirror map as algo=vrmpo_traj.
+# A variance-reduced peer of VRMPO: the same loop, batches and mirror map as algo=vrmpo_traj.
 defaults:
   - mirror: lp
   - estimator: storm_pg

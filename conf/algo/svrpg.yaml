@@ -1,5 +1,5 @@
 # SVRPG (Papini et al. 2018): SVRG for policy gradients; the snapshot is the epoch's big batch.
-# A variance-reduced peer of VRMPO (issue 7): the same loop, batches and mirror map as algo=vrmpo_traj.
+# A variance-reduced peer of VRMPO: the same loop, batches and mirror map as algo=vrmpo_traj.
 defaults:
   - mirror: lp
   - estimator: svrpg

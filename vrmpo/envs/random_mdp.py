@@ -1,4 +1,4 @@
-"""A random tabular MDP with a closed-form objective, for exact gradient diagnostics (issue 7).
+"""A random tabular MDP with a closed-form objective, for exact gradient diagnostics.
 
 ``num_states`` = S states, ``num_actions`` = A actions, drawn once from ``seed``:
 transitions P(s' | s, a) ~ (1 - q) Dirichlet(1), rewards r(s, a) ~ U[0, 1], and at
