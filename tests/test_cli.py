@@ -3,6 +3,7 @@
 import importlib.metadata
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -37,6 +38,9 @@ def test_run_writes_csv_config_and_summary(tmp_path):
     assert "short_corridor/vrmpo" in last and "metrics.csv" in last
     assert "(budget.trajectories=40 rounded down to 32: whole epochs of 32)" in res.stdout.splitlines()[0]
     assert "(std over runs)" in last
+    lines = res.stdout.splitlines()
+    assert lines[1].startswith("  compiled in ") and lines[2].startswith("  iteration ")
+    assert all(re.search(r", [\d.]+s, ETA \d+s$", ln) for ln in lines if ln.startswith("  iteration"))
     logged = [ln.split("] ", 1)[1] for ln in (out / "vrmpo-train.log").read_text().splitlines()]
     assert logged == res.stdout.strip("\n").splitlines()  # the log file holds what the run printed
     made = json.loads((out / "run.json").read_text())["provenance"]

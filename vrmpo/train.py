@@ -4,6 +4,7 @@ and the baselines TD3/DDPG and PPO/TRPO."""
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import time
 from dataclasses import asdict, dataclass, replace
@@ -131,6 +132,7 @@ def run(run: RunConfig, out_dir: str | Path, echo=print, root: str | Path | None
         built.chunk = split.chunk(program, length).lower(state, hp).compile()
     compiled = built.chunk
     compile_s = time.perf_counter() - start
+    echo(f"  compiled in {compile_s:.1f}s")
     latest = "eval_return_mean" if by_epoch else "return_mean"
     ran, saved_at, at = 0, done, done + 1  # chunks run by this call: fewer than num_chunks - done if every run diverges
     try:
@@ -141,8 +143,10 @@ def run(run: RunConfig, out_dir: str | Path, echo=print, root: str | Path | None
             pieces.append(split.take(jax.device_get(metrics)))
             epochs = min((c + 1) * length, program.epochs)
             diverged = split.take(np.asarray(state.diverged)) > 0
+            elapsed = time.perf_counter() - start - compile_s
+            eta = elapsed / (c + 1 - done) * (num_chunks - c - 1)  # from this call's chunks so far
             echo(_progress(static, by_epoch, epochs, split.take(np.asarray(state.env_steps, np.int64)), diverged,
-                           pieces[-1][latest][:, epochs - c * length - 1], time.perf_counter() - start - compile_s))
+                           pieces[-1][latest][:, epochs - c * length - 1], elapsed, eta))
             if diverged.all():
                 echo(f"  every run has diverged; stopping after chunk {c + 1}/{num_chunks}")
                 break
@@ -155,8 +159,9 @@ def run(run: RunConfig, out_dir: str | Path, echo=print, root: str | Path | None
         where = (f"the last checkpoint (after chunk {saved_at}/{num_chunks}) is in {store.path}" if saved_at else
                  "no checkpoint was saved yet")
         rows = f"the rows of {kept[1]}/{program.epochs} epochs are in {kept[0]}" if kept else "no epoch finished"
-        echo(f"  {name} stopped in chunk {at}/{num_chunks}: {rows}; {where}; "
-             f"run the same command with resume=true to go on")
+        with contextlib.suppress(Exception):  # e.g. the broken pipe that stopped the run: report it below
+            echo(f"  {name} stopped in chunk {at}/{num_chunks}: {rows}; {where}; "
+                 f"run the same command with resume=true to go on")
         if isinstance(error, Exception):
             message = str(error).strip().splitlines()[0] if str(error).strip() else ""
             raise Stopped(f"{name}: {type(error).__name__}{': ' + message if message else ''}, in chunk "
@@ -231,20 +236,31 @@ def _concat(pieces: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
 
 
 def _progress(static, by_epoch: bool, epochs: int, steps: np.ndarray, diverged: np.ndarray, latest: np.ndarray,
-              elapsed: float) -> str:
-    """One progress line after ``epochs`` epochs: env steps, the latest return over the live runs, time."""
+              elapsed: float, eta: float) -> str:
+    """One progress line after ``epochs`` epochs: env steps, the latest return over the live runs, the time
+    so far and the estimated time left."""
     live = latest[~diverged].reshape(int((~diverged).sum()), -1)[:, -1] if not diverged.all() else latest[:0]
     value = np.nanmean(live) if np.isfinite(live).any() else float("nan")
     off = f", {int(diverged.sum())} runs diverged" if diverged.any() else ""
     if by_epoch:
         return (f"  epoch {epochs}/{static.epochs}, env steps {steps.mean():,.0f} per run "
                 f"({steps.sum() / max(elapsed, 1e-9):,.0f}/s in all), eval return {value:.2f} "
-                f"(mean over runs){off}, {elapsed:.1f}s")
+                f"(mean over runs){off}, {elapsed:.1f}s, ETA {_duration(eta)}")
     iterations = static.epochs * static.steps_per_epoch
     done = epochs * static.steps_per_epoch
     return (f"  iteration {done}/{iterations} ({100 * done / iterations:.0f}%), "
             f"env steps {steps.sum():,} ({steps.mean():,.0f} per run), "
-            f"latest return {value:.2f} (mean over runs){off}, {elapsed:.1f}s")
+            f"latest return {value:.2f} (mean over runs){off}, {elapsed:.1f}s, ETA {_duration(eta)}")
+
+
+def _duration(seconds: float) -> str:
+    """E.g. '42s', '3m05s', '2h10m'."""
+    seconds = round(seconds)
+    if seconds < 60:
+        return f"{seconds}s"
+    if seconds < 3600:
+        return f"{seconds // 60}m{seconds % 60:02d}s"
+    return f"{seconds // 3600}h{seconds % 3600 // 60:02d}m"
 
 
 def to_frame(run: RunConfig, static, grid: Grid, metrics, diverged: np.ndarray | None = None) -> pd.DataFrame:
