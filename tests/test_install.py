@@ -1,12 +1,15 @@
-"""A plain, non-editable install finds conf/ from any working directory."""
+"""Installing: a plain, non-editable install finds conf/ from any working directory; the GPU extra resolves."""
 
+import json
 import os
 import shutil
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import pandas as pd
+import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -31,3 +34,24 @@ def test_non_editable_install_runs_from_another_directory(tmp_path):
                          cwd=elsewhere, env=env, capture_output=True, text=True, timeout=300, check=False)
     assert res.returncode == 0, res.stderr
     assert pd.read_csv(elsewhere / "out" / "metrics.csv").algo.unique().tolist() == ["mpo"]
+
+
+def _pins_and_project() -> tuple[dict[str, str], dict]:
+    """({package: pinned version}, pyproject's [project] table)."""
+    project = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]
+    return dict(line.split("#")[0].strip().split("==") for line in project["dependencies"]), project
+
+
+@pytest.mark.slow  # asks the package index (about 30 s)
+def test_the_cuda12_extra_resolves_to_the_cuda_build_of_the_pinned_jax(tmp_path):
+    pins, project = _pins_and_project()
+    (extra,) = project["optional-dependencies"]["cuda12"]
+    assert extra == f"jax[cuda12]=={pins['jax']}"
+    report = tmp_path / "report.json"
+    subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--dry-run", "--ignore-installed", "--report",
+                    str(report), extra, f"jaxlib=={pins['jaxlib']}", f"numpy=={pins['numpy']}"], check=True,
+                   timeout=600)
+    chosen = {i["metadata"]["name"].replace("_", "-").lower(): i["metadata"]["version"]
+              for i in json.loads(report.read_text())["install"]}
+    assert chosen["jax-cuda12-plugin"] == chosen["jax-cuda12-pjrt"] == chosen["jaxlib"] == pins["jax"]
+    assert chosen["numpy"] == pins["numpy"]

@@ -165,7 +165,9 @@ def test_a_run_with_status_diverged_is_left_out_and_listed_with_where_it_stopped
     report.main([str(tmp_path / "runs"), "--final-window", "0.2"])
     assert (tmp_path / "runs" / "report" / "diverged.md").is_file()
     out = capsys.readouterr().out
-    assert "1 diverged runs (left out above):" in out and out.splitlines()[-1].split() == [
+    lines = out.splitlines()
+    assert lines[-1].startswith("note: return_mean is the mean of one iteration's sampled returns")
+    assert "1 diverged runs (left out above):" in out and lines[-2].split() == [
         "short_corridor", "vrmpo", "3", "0.1", "3", "4"]
 
 
@@ -283,7 +285,7 @@ def test_help_describes_every_option(capsys):
         report.main(["--help"])
     assert exit_info.value.code == 0
     text = capsys.readouterr().out
-    assert text.startswith("usage: vrmpo-report [-h] [--out DIR] [--metric METRIC]")
+    assert text.startswith("usage: vrmpo-report [-h] [--version] [--out DIR] [--metric METRIC]")
     for option in ("RUNS_DIR", "--out", "--metric", "--x", "--final-window", "--best-over", "none",
                    "env_steps", "iteration", "summary.{md,tex,csv}", "curves.png"):
         assert option in text
@@ -318,3 +320,35 @@ def test_bad_input_is_one_line_and_status_2(tmp_path, capsys, args, message):
     assert captured.err.count("\n") == 1 and captured.err.startswith("vrmpo-report: error: ")
     assert message in captured.err
     assert not any(path.name == "report" for path in tmp_path.rglob("*"))
+
+
+def epoch_runs(algo: str, form: str, slope: float) -> pd.DataFrame:
+    """An epoch-form run per seed, as vrmpo-train writes them: evaluation returns over env steps."""
+    it = np.arange(1, 6)
+    return pd.concat([pd.DataFrame({
+        "env": "pendulum", "backend": "gymnax", "algo": algo, "form": form, "lr": F32[0.01], "gamma": 0.99,
+        "seed": seed, "status": "ok", "epoch": it, "iteration": it * 10, "env_steps": it * 100,
+        "train_return_mean": -1000.0, "eval_return_mean": slope * it + offset}) for seed, offset in OFFSETS.items()],
+        ignore_index=True)
+
+
+def test_defaults_follow_each_form_and_a_mixed_folder_is_reported_per_form(tmp_path, capsys, figures):
+    """Epoch forms on eval_return_mean over env_steps, trajectory runs on value_exact where it exists; a folder
+    holding both gets one report per form (their columns differ: one merged table would mix str and NaN)."""
+    trajectory = runs(lambda it: it * 1.0, form="trajectory", estimator="recursive").assign(
+        value_exact=lambda f: -f.iteration.astype(float))
+    write_csv(trajectory, tmp_path / "runs" / "mpo" / "metrics.csv")
+    write_csv(epoch_runs("td3", "deterministic", 2.0), tmp_path / "runs" / "td3" / "metrics.csv")
+    write_csv(epoch_runs("ppo", "on_policy", 1.0), tmp_path / "runs" / "ppo" / "metrics.csv")
+    report.main([str(tmp_path / "runs"), "--best-over", "none"])
+    out = capsys.readouterr().out
+    assert "trajectory-form runs (vrmpo): value_exact over trajectories" in out
+    assert "epoch-form runs (ppo, td3): eval_return_mean over env_steps" in out
+    epoch = pd.read_csv(tmp_path / "runs" / "report" / "epoch" / "summary.csv")
+    assert epoch.set_index("algo").max_average.to_dict() == pytest.approx({"td3": 12.0, "ppo": 7.0})  # slope*5 + 2
+    exact = pd.read_csv(tmp_path / "runs" / "report" / "trajectory" / "summary.csv")
+    assert exact.max_average.tolist() == pytest.approx([-1.0]) and exact.final_mean.tolist() == pytest.approx([-10.0])
+    assert "note:" not in out  # neither metric is a per-iteration sample mean
+    report.main([str(tmp_path / "runs" / "td3")])  # one form: no per-form folders
+    assert sorted(p.name for p in (tmp_path / "runs" / "td3" / "report").iterdir()) == [
+        "curves.png", "summary.csv", "summary.md", "summary.tex"]

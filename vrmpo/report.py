@@ -261,11 +261,13 @@ def _parser() -> _Parser:
     parser.add_argument("--version", action="version", version=f"%(prog)s {version()}")
     parser.add_argument("--out", metavar="DIR", type=Path,
                         help="where the tables and the plot go (default: RUNS_DIR/report)")
-    parser.add_argument("--metric", default="return_mean",
-                        help="numeric metrics.csv column to summarise, e.g. value_exact "
-                             "(default: %(default)s)")
-    parser.add_argument("--x", choices=X_COLUMNS, default="trajectories",
-                        help="x axis of the curves, max-average and area (default: %(default)s)")
+    parser.add_argument("--metric",
+                        help="numeric metrics.csv column to summarise (default: each form's own: "
+                             "eval_return_mean for the epoch forms (Algorithm 3, TD3/DDPG, PPO/TRPO), "
+                             "value_exact for trajectory runs on an env with a closed-form J, else return_mean)")
+    parser.add_argument("--x", choices=X_COLUMNS,
+                        help="x axis of the curves, max-average and area (default: env_steps for the epoch "
+                             "forms, trajectories for the trajectory form)")
     parser.add_argument("--final-window", type=float, default=0.1, metavar="FRACTION",
                         help="final mean: average over this last fraction of each run's iterations, "
                              "in (0, 1] (default: %(default)s)")
@@ -281,6 +283,30 @@ def per_env(frame: pd.DataFrame, fn: Callable[[pd.DataFrame], pd.DataFrame]) -> 
     return pd.concat([fn(runs) for _, runs in frame.groupby("env", dropna=False)], ignore_index=True)
 
 
+# Each form's own metric and x by default: the epoch forms (Algorithm 3, TD3/DDPG, PPO/TRPO) are scored by
+# their evaluation episodes over env steps; the trajectory form by J where the env has a closed form, else by
+# the iteration's sampled returns, over trajectories.
+EPOCH_DEFAULTS = ("eval_return_mean", "env_steps")
+NOISY = {"return_mean": "the mean of one iteration's sampled returns"}
+
+
+def families(frame: pd.DataFrame, metric: str | None, x: str | None) -> list[tuple[str, pd.DataFrame, str, str]]:
+    """The runs split into the trajectory and the epoch forms (their metrics differ), each with the metric and x
+    it is reported on: (name, rows, metric, x) for each family present."""
+    epoch = frame["form"].ne("trajectory") if "form" in frame else pd.Series(False, index=frame.index)
+    out = []
+    for name, rows in (("trajectory", frame[~epoch]), ("epoch", frame[epoch])):
+        if rows.empty:
+            continue
+        rows = rows.dropna(axis=1, how="all")  # the other family's columns
+        if name == "epoch":
+            default_metric, default_x = EPOCH_DEFAULTS
+        else:
+            default_metric, default_x = ("value_exact" if "value_exact" in rows else "return_mean"), "trajectories"
+        out.append((name, rows, metric or default_metric, x or default_x))
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     parser = _parser()
     args = parser.parse_args(argv)
@@ -292,18 +318,29 @@ def main(argv: Sequence[str] | None = None) -> None:
         frame = read_runs(args.runs_dir)
     except FileNotFoundError as error:
         parser.error(str(error))
-    numeric = [c for c in frame if pd.api.types.is_numeric_dtype(frame[c]) and c not in CONFIG_COLUMNS]
-    for column in (args.metric, args.x):
-        if column not in numeric:
-            parser.error(f"no numeric column {column!r} in the metrics.csv files; "
-                         f"there are {', '.join(numeric)}")
+    parts = families(frame, args.metric, args.x)
+    for name, rows, metric, x in parts:
+        numeric = [c for c in rows if pd.api.types.is_numeric_dtype(rows[c]) and c not in CONFIG_COLUMNS]
+        for column in (metric, x):
+            if column not in numeric:
+                where = f" of the {name}-form runs" if len(parts) > 1 else ""
+                parser.error(f"no numeric column {column!r} in the metrics.csv files{where}; "
+                             f"there are {', '.join(numeric)}")
     out = args.out or args.runs_dir / "report"
+    for name, rows, metric, x in parts:
+        if len(parts) > 1:
+            print(f"{name}-form runs ({', '.join(sorted(rows.algo.unique()))}): {metric} over {x}")
+        _report(parser, args, rows, metric, x, out / name if len(parts) > 1 else out)
+
+
+def _report(parser, args, frame: pd.DataFrame, metric: str, x: str, out: Path) -> None:
+    """The tables, the plot and the printed summary of one family of runs (``families``)."""
     try:
-        table = per_env(frame, lambda runs: summary(runs, args.metric, args.final_window, args.x))
+        table = per_env(frame, lambda runs: summary(runs, metric, args.final_window, x))
     except ValueError as error:
         parser.error(str(error))
     written = write_tables(table, out / "summary")
-    gone = diverged(frame, args.metric)
+    gone = diverged(frame, metric)
     if not gone.empty:
         written += write_tables(gone, out / "diverged")
     shown = table
@@ -312,12 +349,11 @@ def main(argv: Sequence[str] | None = None) -> None:
         shown = best(table, over)
         written += write_tables(shown, out / "best")
     keys = config_columns(frame)
-    finite = frame[_run_ok(frame, args.metric)]
+    finite = frame[_run_ok(frame, metric)]
     if not finite.empty:  # else every run diverged: nothing to plot
-        curve = per_env(finite, lambda runs: curves(runs, args.metric, args.x)).merge(shown[keys], on=keys)
+        curve = per_env(finite, lambda runs: curves(runs, metric, x)).merge(shown[keys], on=keys)
         # hue from every config, not just the best: the best lr of each p is worth a label.
-        written.append(plot_curves(curve, out / "curves.png", hue=_hue(table, "env"), x=args.x,
-                                   ylabel=args.metric))
+        written.append(plot_curves(curve, out / "curves.png", hue=_hue(table, "env"), x=x, ylabel=metric))
     for path in written:
         print(f"wrote {path}")
     columns = ["env", *_hue(table, "env")]
@@ -328,3 +364,6 @@ def main(argv: Sequence[str] | None = None) -> None:
         named = [c for c in ("env", "algo", "p", "lr", *_varying(gone)) if c in gone]
         print(gone[list(dict.fromkeys(named)) + ["seed", "last_iteration"]].to_string(
             index=False, float_format=lambda v: f"{v:{FLOAT_FORMAT}}"))
+    if metric in NOISY:
+        print(f"note: {metric} is {NOISY[metric]}, so its max-average, the largest point of a noisy mean curve, "
+              f"is biased upward by that noise; final_mean averages it over the final window instead")
