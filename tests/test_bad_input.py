@@ -42,6 +42,17 @@ CASES = [
      [r"algo\.learning_rate is an unknown key; choose from (\w+, )*big_batch, (\w+, )*lr, "]),
     ("key-of-another-option", ["algo/mirror=euclidean", "algo.mirror.p=1.5"],
      [E("algo.mirror.p is an unknown key; choose from name") + "$"]),
+    # a key nothing reads: added with +, or of the other form of algo=vrmpo, or of another algorithm family
+    ("plus-key-nobody-reads", ["+algo.foo=1"],
+     [E("algo.foo is not used by algo=vrmpo (trajectory form) on env=short_corridor; the algo keys it reads are "
+        "batch, big_batch, epoch_output, form, gradient, inner_steps, lr, name, step_size") + "$"]),
+    ("plus-env-key", ["+env.typo=3"], [E("env.typo is not used by algo=vrmpo (trajectory form) on "
+                                         "env=short_corridor; the env keys it reads are gamma, horizon, name, policy")]),
+    ("key-of-the-other-vrmpo-form", ["algo.minibatch=50"],
+     [E("algo.minibatch is not used by algo=vrmpo (trajectory form) on env=short_corridor")]),
+    ("trajectory-key-on-td3", ["env=pendulum", "algo=td3", "+algo.big_batch=5"],
+     [E("algo.big_batch is not used by algo=td3 (deterministic form) on env=pendulum; the algo keys it reads are "
+        "critics, epoch_steps,")]),
     # out of range
     ("p=1", ["algo.mirror.p=1"], [E("algo.mirror.p must be > 1.0, got 1.0")]),
     ("lr=0", ["algo.lr=0"], [E("algo.lr must be > 0.0, got 0.0")]),

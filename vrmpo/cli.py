@@ -91,7 +91,7 @@ def _app(cfg: DictConfig) -> None:
     from vrmpo.results import Stopped
 
     try:
-        run = from_hydra(cfg)
+        run = from_hydra(cfg, _given_keys())
         from vrmpo import train  # only now: a bad input is reported without importing the trainer (0.7 s)
 
         hydra_cfg = HydraConfig.get()
@@ -102,6 +102,16 @@ def _app(cfg: DictConfig) -> None:
         here = os.getpid() == _MAIN_PID or HydraConfig.get().launcher.get("_target_") == JOBLIB_LAUNCHER
         status = USER_ERROR if isinstance(error, ConfigError) else RUN_FAILED
         raise (_Abort if here else _JobAbort)(str(error), status) from None
+
+
+def _given_keys() -> list[str]:
+    """The config keys this job's command line sets (``algo.lr=0.1``, ``+algo.foo=1``), config groups
+    (``algo=td3``) and Hydra's own keys apart."""
+    hydra_cfg = HydraConfig.get()
+    groups = set(hydra_cfg.runtime.choices)
+    overrides = OverridesParser.create().parse_overrides(list(hydra_cfg.overrides.task))
+    return [o.key_or_group for o in overrides
+            if not o.key_or_group.startswith("hydra") and o.key_or_group not in groups and not o.is_delete()]
 
 
 @contextlib.contextmanager

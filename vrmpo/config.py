@@ -9,6 +9,8 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+from collections.abc import Sequence
+from contextvars import ContextVar
 from dataclasses import dataclass
 from typing import Any
 
@@ -125,6 +127,29 @@ class RunConfig:
                       a.diagnostics)
 
 
+_READS: ContextVar[set[str] | None] = ContextVar("reads", default=None)  # the keys from_hydra has read
+
+
+def _select(cfg: DictConfig, key: str):
+    """``cfg``'s value at ``key`` (None if absent), noted as read."""
+    if (reads := _READS.get()) is not None:
+        reads.add(key)
+    return OmegaConf.select(cfg, key)
+
+
+def _unread(given: Sequence[str], reads: set[str], env: EnvConfig, algo) -> None:
+    """Refuses a key set on the command line that nothing reads (``+algo.foo=1``, or a key of the other form
+    of algo=vrmpo), which would otherwise be ignored without a word."""
+    for key in given:
+        if key in reads or any(key.startswith(f"{r}.") for r in reads):
+            continue
+        head = key.rsplit(".", 1)[0] if "." in key else ""
+        known = sorted(r.removeprefix(f"{head}.") for r in reads if head and r.startswith(f"{head}.")
+                       and "." not in r.removeprefix(f"{head}."))
+        there = f"; the {head} keys it reads are {', '.join(known)}" if known else ""
+        raise ConfigError(f"{key} is not used by algo={algo.name} ({algo.form} form) on env={env.name}{there}")
+
+
 def _nan(value: float | None) -> float:
     """The grid's value of an absent hyper-parameter (p without a mirror map, TRPO's lr): NaN."""
     return float("nan") if value is None else value
@@ -138,7 +163,7 @@ def _number(cfg: DictConfig, key: str, kind: type, low=None, high=None, low_open
             high_open=False, value=None):
     """cfg[key] as ``kind`` (int or float; finite), checked against [low, high] (open ends as flagged).
     Each message names the key, the allowed range and the value."""
-    value = OmegaConf.select(cfg, key) if value is None else value
+    value = _select(cfg, key) if value is None else value
     allowed = _allowed(low, high, low_open, high_open)
     is_number = isinstance(value, (int, float)) and not isinstance(value, bool)
     if kind is int and not (is_number and float(value).is_integer()):
@@ -164,14 +189,14 @@ def _allowed(low, high, low_open, high_open) -> str:
 
 
 def _choice(cfg: DictConfig, key: str, allowed) -> str:
-    value = OmegaConf.select(cfg, key)
+    value = _select(cfg, key)
     if value not in allowed:
         raise ConfigError(f"{key}={_describe(value)} is unknown; choose from {', '.join(sorted(allowed))}")
     return value
 
 
 def _grid(cfg: DictConfig, key: str, default: float, **bounds) -> tuple[float, ...]:
-    values = OmegaConf.select(cfg, key)
+    values = _select(cfg, key)
     if values is None:
         return (default,)
     if not isinstance(values, ListConfig) or len(values) == 0:
@@ -184,7 +209,7 @@ def _env(cfg: DictConfig) -> EnvConfig:
     continuous = name in envs.CONTINUOUS
     policy, options = None, {}
     if not continuous:
-        options = OmegaConf.to_container(cfg.env.policy, resolve=True)
+        options = OmegaConf.to_container(_select(cfg, "env.policy"), resolve=True)
         policy = _choice(cfg, "env.policy.name", policies.POLICIES)
         del options["name"]
     return EnvConfig(
@@ -203,7 +228,7 @@ def _form(cfg: DictConfig, env: EnvConfig) -> str:
     form = _choice(cfg, "algo.form", (*FORMS, "auto"))
     if form == "auto":
         return "actor_critic" if env.continuous else "trajectory"
-    algo = OmegaConf.select(cfg, "algo.name")
+    algo = _select(cfg, "algo.name")
     if form == "trajectory" and env.continuous:
         raise ConfigError(f"algo={algo} is a trajectory method for discrete actions, but env={env.name} has "
                           f"continuous actions; use algo=vrmpo or algo=vrmpo_ac there")
@@ -220,7 +245,7 @@ def _form(cfg: DictConfig, env: EnvConfig) -> str:
 
 def _epoch_algo(cfg: DictConfig, form: str, settings, p: float | None = None,
                 lr: float | None = None) -> EpochAlgoConfig:
-    algo = EpochAlgoConfig(OmegaConf.select(cfg, "algo.name"), form, p, lr,
+    algo = EpochAlgoConfig(_select(cfg, "algo.name"), form, p, lr,
                            _number(cfg, "algo.epoch_steps", int, low=1), settings)
     unit = settings.steps_per_iteration
     if algo.epoch_steps % unit:
@@ -300,7 +325,7 @@ def _update(cfg: DictConfig, batch: int):
 
 
 def _hidden(cfg: DictConfig) -> tuple[int, ...]:
-    values = OmegaConf.select(cfg, "algo.hidden")
+    values = _select(cfg, "algo.hidden")
     if not isinstance(values, ListConfig) or len(values) == 0:
         raise ConfigError(f"algo.hidden must be a non-empty list of layer widths such as [400,300], "
                           f"got {_describe(values)}")
@@ -333,7 +358,7 @@ def _on_policy(cfg: DictConfig) -> EpochAlgoConfig:
 
 
 def _flag(cfg: DictConfig, key: str) -> bool:
-    value = OmegaConf.select(cfg, key)
+    value = _select(cfg, key)
     if not isinstance(value, bool):
         raise ConfigError(f"{key} must be true or false, got {_describe(value)}")
     return value
@@ -343,7 +368,7 @@ def _trajectory(cfg: DictConfig, mirror_name: str, p: float) -> AlgoConfig:
     name = _choice(cfg, "algo.estimator.name", estimators.ESTIMATORS)
     spec = estimators.SPECS[name]
     return AlgoConfig(
-        name=OmegaConf.select(cfg, "algo.name"),
+        name=_select(cfg, "algo.name"),
         estimator=name,
         estimator_options=tuple((k, _number(cfg, f"algo.estimator.{k}", float, low=0.0, high=1.0))
                                 for k in spec.options),
@@ -388,7 +413,7 @@ def _algo(cfg: DictConfig, form: str) -> AlgoConfig | EpochAlgoConfig:
         return _on_policy(cfg)
     mirror_name = _choice(cfg, "algo.mirror.name", mirror.MIRRORS)
     p = _number(cfg, "algo.mirror.p", float, low=1.0, low_open=True) if mirror_name == "lp" else 2.0
-    if mirror_name != "lp" and OmegaConf.select(cfg, "sweep.p") is not None:
+    if mirror_name != "lp" and _select(cfg, "sweep.p") is not None:
         raise ConfigError(f"sweep.p needs algo/mirror=lp, but algo/mirror={mirror_name}")
     return _actor_critic(cfg, mirror_name, p) if form == "actor_critic" else _trajectory(cfg, mirror_name, p)
 
@@ -403,8 +428,20 @@ def config_key(cfg: DictConfig) -> str:
     return hashlib.sha256(json.dumps(tree, sort_keys=True, default=str).encode()).hexdigest()
 
 
-def from_hydra(cfg: DictConfig) -> RunConfig:
-    """Validates the composed Hydra config and returns it as a ``RunConfig``."""
+def from_hydra(cfg: DictConfig, given: Sequence[str] = ()) -> RunConfig:
+    """Validates the composed Hydra config and returns it as a ``RunConfig``. ``given``: the keys set on the
+    command line (not config groups); one that nothing reads is a ``ConfigError``."""
+    reads: set[str] = set()
+    token = _READS.set(reads)
+    try:
+        run = _run_config(cfg)
+    finally:
+        _READS.reset(token)
+    _unread(given, reads, run.env, run.algo)
+    return run
+
+
+def _run_config(cfg: DictConfig) -> RunConfig:
     env = _env(cfg)
     algo = _algo(cfg, _form(cfg, env))
     if _flag(cfg, "diagnostics") and (algo.form != "trajectory" or env.name not in envs.EXACT
@@ -413,15 +450,16 @@ def from_hydra(cfg: DictConfig) -> RunConfig:
                           f"env.policy=linear_softmax ({', '.join(sorted(envs.EXACT))}), not "
                           f"env={env.name} algo={algo.name}")
     name = algo.name
-    if algo.p is None and OmegaConf.select(cfg, "sweep.p") is not None:
+    if algo.p is None and _select(cfg, "sweep.p") is not None:
         raise ConfigError(f"sweep.p needs a mirror map, and algo={name} has none")
-    if algo.lr is None and OmegaConf.select(cfg, "sweep.lr") is not None:
+    if algo.lr is None and _select(cfg, "sweep.lr") is not None:
         raise ConfigError(f"sweep.lr: algo={name} has no learning rate (its step is set by algo.update.max_kl)")
     run = RunConfig(
         env=env,
         algo=algo,
         seed=_number(cfg, "seed", int, low=0),
         num_seeds=_number(cfg, "num_seeds", int, low=1),
+        # both budgets count as read: a sweep across forms may set both
         trajectories=_number(cfg, "budget.trajectories", int, low=1),
         env_steps=_number(cfg, "budget.env_steps", int, low=1),
         sweep_p=_grid(cfg, "sweep.p", _nan(algo.p), low=1.0, low_open=True),
@@ -429,7 +467,7 @@ def from_hydra(cfg: DictConfig) -> RunConfig:
         chunks=_number(cfg, "checkpoint.chunks", int, low=1),
         checkpoint_every=_number(cfg, "checkpoint.every", int, low=0),
         resume=_flag(cfg, "resume"),
-        devices=None if OmegaConf.select(cfg, "devices") is None else _number(cfg, "devices", int, low=1),
+        devices=None if _select(cfg, "devices") is None else _number(cfg, "devices", int, low=1),
         key=config_key(cfg),
     )
     run.static()  # checks the budget covers one epoch
