@@ -7,7 +7,8 @@
 Each (env, algo) runs the seeds it is missing as one ``vrmpo-train`` run (those seeds vmapped in
 one program), written to ``OUT/runs/<env>_<algo>_seeds<first>-<last>/metrics.csv`` with the run's
 overrides beside it in ``overrides.txt``. Seeds that some CSV there already holds are not run again,
-so a killed sweep resumes where it stopped, several processes can share one OUT (give each its own
+so a killed sweep resumes where it stopped (a cell cut off mid-run goes on from its last
+checkpoint, if its run dir is still there), several processes can share one OUT (give each its own
 --envs/--algos), and a later call with more --seeds adds only the new ones. A run made with other
 overrides (budget, settings) is refused rather than mixed in. ``--override [ALGO:]KEY=VALUE`` adds a
 Hydra override for every algo, or only for ALGO (``ppo:budget.env_steps=3000000`` gives PPO its own
@@ -109,7 +110,9 @@ def run_all(args) -> list[Path]:
                 out = args.out / "runs" / f"{env}_{algo}_seeds{block[0]}-{block[-1]}"
                 try:
                     with initialize_config_dir(config_dir=_conf_dir(), version_base="1.3"):
-                        cfg = compose("config", overrides=[*overrides, f"seed={block[0]}", f"num_seeds={len(block)}"])
+                        # resume=true: a cell killed after a checkpoint goes on from it when called again
+                        cfg = compose("config", overrides=[*overrides, f"seed={block[0]}", f"num_seeds={len(block)}",
+                                                           "resume=true"])
                     run = from_hydra(cfg)
                     if run.algo.form == "trajectory":
                         raise ConfigError(f"algo={algo} on env={env} is a trajectory method; Table 2 needs "
