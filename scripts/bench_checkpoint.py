@@ -11,6 +11,7 @@ whether the two CSVs are byte-identical.
 """
 
 import argparse
+import contextlib
 import platform
 import shutil
 import tempfile
@@ -48,12 +49,12 @@ def main() -> None:
 
             def watch(stop, root=out / str(every)):
                 while not stop.is_set():  # the largest checkpoint seen while the run goes on
-                    if (root / DIRECTORY).is_dir():
+                    with contextlib.suppress(OSError):  # absent yet, or orbax renames and deletes as we look
                         largest[0] = max(largest[0], _size(root / DIRECTORY))
                     time.sleep(0.2)
 
             stop = threading.Event()
-            watcher = threading.Thread(target=watch, args=(stop,))
+            watcher = threading.Thread(target=watch, args=(stop,), daemon=True)  # a failed run must not hang
             watcher.start()
             with initialize_config_dir(config_dir=_conf_dir(), version_base="1.3"):
                 run = from_hydra(compose("config", overrides=[*overrides, f"checkpoint.every={every}"]))

@@ -11,7 +11,7 @@ policy that had sampled at most x trajectories, so a method with big batches
 is never credited early.
 """
 
-import sys
+import argparse
 from pathlib import Path
 
 import matplotlib.pyplot as plt
@@ -105,4 +105,8 @@ def main(runs_dir: str, out_dir: str) -> None:
 
 
 if __name__ == "__main__":
-    main(*sys.argv[1:3])
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("runs_dir", metavar="RUNS_DIR", help="figure1.sh's <start>/<algo>/metrics.csv")
+    ap.add_argument("out_dir", metavar="OUT_DIR", help="where the figure and tables go")
+    args = ap.parse_args()
+    main(args.runs_dir, args.out_dir)

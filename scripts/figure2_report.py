@@ -14,10 +14,10 @@ best_p.{md,tex,csv}, curves.csv (the plotted curves), multirun_check.md and
 README.md (provenance and the answers, generated).
 """
 
+import argparse
 import os
 import platform
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -147,4 +147,8 @@ def main(runs_dir, out_dir):
 
 
 if __name__ == "__main__":
-    main(*sys.argv[1:3])
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("runs_dir", metavar="RUNS_DIR", help="figure2.sh's normalised/, fixed/, multirun_check/")
+    ap.add_argument("out_dir", metavar="OUT_DIR", help="where the figure and tables go")
+    args = ap.parse_args()
+    main(args.runs_dir, args.out_dir)
