@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The Table 2 baselines on the 2-core CPU (issue 5): the known answers with more seeds than the tests,
+# The Table 2 baselines on the 2-core CPU: the known answers with more seeds than the tests,
 # and the Table 2 / Figure 3 tooling end to end on Pendulum, a cheap continuous task. -> OUT_DIR
 # (The MuJoCo Table 2 itself needs the GPU: scripts/table2.py --envs <MJX envs>.)
 # Usage: scripts/baselines_cpu.sh [OUT_DIR] [OVERRIDE...] [-- TABLE2_ARG...]
