@@ -5,9 +5,10 @@ A checkpoint holds every leaf of the ``loop.State`` (parameters, optimiser and
 estimator states, replay memory, env states, the epoch keys, the divergence
 marks) and the metrics of the chunks run so far, under a directory named by the
 config's key. Zero-size leaves (brax's MJX states hold dozens of shape-(0,)
-arrays), which orbax refuses to write, are left out and rebuilt from the
-template on restore: their shape and dtype are all they hold. orbax writes each save to a temporary directory and renames it
-when complete, so a run killed mid-save leaves the previous checkpoint intact.
+arrays), which orbax refuses to write, are left out and rebuilt on restore from
+the dtype and shape recorded in the metadata: that is all they hold. orbax writes
+each save to a temporary directory and renames it when complete, so a run killed
+mid-save leaves the previous checkpoint intact.
 """
 
 from __future__ import annotations

@@ -134,10 +134,11 @@ def run(run: RunConfig, out_dir: str | Path, echo=print, root: str | Path | None
     compile_s = time.perf_counter() - start
     echo(f"  compiled in {compile_s:.1f}s")
     latest = "eval_return_mean" if by_epoch else "return_mean"
-    ran, saved_at, at = 0, done, done + 1  # chunks run by this call: fewer than num_chunks - done if every run diverges
+    # chunks run by this call (fewer than num_chunks - done if every run diverges), the last saved, the current
+    ran, saved_at, at = 0, done, done + 1
     try:
         for c in range(done, num_chunks):
-            at = c + 1  # the chunk being run or saved
+            at = c + 1
             state, metrics = compiled(state, hp)
             ran += 1
             pieces.append(split.take(jax.device_get(metrics)))
@@ -163,7 +164,7 @@ def run(run: RunConfig, out_dir: str | Path, echo=print, root: str | Path | None
             echo(f"  {name} stopped in chunk {at}/{num_chunks}: {rows}; {where}; "
                  f"run the same command with resume=true to go on")
         if isinstance(error, Exception):
-            message = str(error).strip().splitlines()[0] if str(error).strip() else ""
+            message = (str(error).strip().splitlines() or [""])[0]
             raise Stopped(f"{name}: {type(error).__name__}{': ' + message if message else ''}, in chunk "
                           f"{at}/{num_chunks}; {rows}; {where}; run the same command with "
                           f"resume=true to go on") from error
