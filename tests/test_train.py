@@ -1,5 +1,9 @@
 """The shared loop: presets, the vmapped grid against lone runs, the CSV schema, learning."""
 
+import io
+import re
+import sys
+
 import jax
 import numpy as np
 import pandas as pd
@@ -187,3 +191,21 @@ def test_defaults_learn_cartpole(algo, run_config, tmp_path):
     last = frame[frame.trajectories > 800].return_mean.mean()
     assert first < 40, first
     assert last > 100, last
+
+
+class _Terminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+@pytest.mark.parametrize("terminal", [True, False])
+def test_a_progress_bar_shows_on_a_terminal_only(terminal, run_config, tmp_path, monkeypatch):
+    err = _Terminal() if terminal else io.StringIO()
+    monkeypatch.setattr(sys, "stderr", err)
+    train.run(run_config("algo=mpo", "num_seeds=2", "budget.trajectories=400", "checkpoint.chunks=5"), tmp_path,
+              echo=lambda line: None)
+    shown = err.getvalue()
+    if terminal:
+        assert "mpo:" in shown and re.search(r"[1-5]/5 \[[\d:]+<[\d:]+, +[\d.]+(chunk/s|s/chunk)\]", shown), shown
+    else:
+        assert shown == ""

@@ -31,6 +31,7 @@ from hydra.errors import HydraException
 from hydra.types import RunMode
 from omegaconf import DictConfig
 from omegaconf.errors import OmegaConfBaseException
+from tqdm import tqdm
 
 from vrmpo.launch import JOBLIB_LAUNCHER, share_machine
 
@@ -126,7 +127,8 @@ def _echo(log_file: Path):
     logger.propagate = False
 
     def echo(line: str) -> None:
-        print(line, flush=True)
+        tqdm.write(line)  # above the progress bar, when there is one
+        sys.stdout.flush()
         logger.info(line)
 
     try:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import contextlib
 import itertools
+import sys
 import time
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
@@ -14,6 +15,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pandas as pd
+from tqdm import tqdm
 
 from vrmpo import envs, policies, shard
 from vrmpo.algos import loop, pg
@@ -82,7 +84,7 @@ def chunking(epochs: int, chunks: int) -> tuple[int, int]:
     return length, -(-epochs // length)
 
 
-def run(run: RunConfig, out_dir: str | Path, echo=print, root: str | Path | None = None) -> pd.DataFrame:
+def run(run: RunConfig, out_dir: str | Path, echo=None, root: str | Path | None = None) -> pd.DataFrame:
     """Trains the whole grid, one compiled chunk of epochs after another, and writes ``out_dir/metrics.csv``.
 
     Every ``run.checkpoint_every`` chunks the whole state is saved under
@@ -91,8 +93,10 @@ def run(run: RunConfig, out_dir: str | Path, echo=print, root: str | Path | None
     config anywhere under ``root`` is returned without training, and otherwise
     the run goes on from its checkpoint; either way the CSV is that of an
     uninterrupted run. ``echo`` gets the "compiling" line, one progress line per
-    chunk and the summary.
+    chunk and the summary; on a terminal, a bar on stderr shows the chunks with rate and ETA besides
+    (``echo`` should print through ``tqdm.write`` then, as the default does, to keep it whole).
     """
+    echo = echo or _say
     out_dir = Path(out_dir)
     root = out_dir if root is None else Path(root)
     name = f"{run.env.name}/{run.algo.name}"
@@ -136,6 +140,7 @@ def run(run: RunConfig, out_dir: str | Path, echo=print, root: str | Path | None
     latest = "eval_return_mean" if by_epoch else "return_mean"
     # chunks run by this call (fewer than num_chunks - done if every run diverges), the last saved, the current
     ran, saved_at, at = 0, done, done + 1
+    bar = tqdm(total=num_chunks, initial=done, desc=name, unit="chunk", leave=False, disable=None)  # None: tty only
     try:
         for c in range(done, num_chunks):
             at = c + 1
@@ -148,6 +153,7 @@ def run(run: RunConfig, out_dir: str | Path, echo=print, root: str | Path | None
             eta = elapsed / (c + 1 - done) * (num_chunks - c - 1)  # from this call's chunks so far
             echo(_progress(static, by_epoch, epochs, split.take(np.asarray(state.env_steps, np.int64)), diverged,
                            pieces[-1][latest][:, epochs - c * length - 1], elapsed, eta))
+            bar.update()
             if diverged.all():
                 echo(f"  every run has diverged; stopping after chunk {c + 1}/{num_chunks}")
                 break
@@ -169,6 +175,8 @@ def run(run: RunConfig, out_dir: str | Path, echo=print, root: str | Path | None
                           f"{at}/{num_chunks}; {rows}; {where}; run the same command with "
                           f"resume=true to go on") from error
         raise
+    finally:
+        bar.close()
     run_s = time.perf_counter() - start - compile_s
     metrics = _metrics(pieces, program.epochs, len(grid))
     frame = to_frame(run, static, grid, metrics, split.take(np.asarray(state.diverged)))
@@ -234,6 +242,11 @@ def _metrics(pieces: list[dict[str, np.ndarray]], epochs: int, members: int) -> 
 def _concat(pieces: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
     """Chunks' metrics, each [G, epochs, ...], joined along the epochs."""
     return {k: np.concatenate([p[k] for p in pieces], axis=1) for k in pieces[0]}
+
+
+def _say(line: str) -> None:
+    tqdm.write(line)  # above the progress bar, when there is one
+    sys.stdout.flush()
 
 
 def _progress(static, by_epoch: bool, epochs: int, steps: np.ndarray, diverged: np.ndarray, latest: np.ndarray,
