@@ -99,7 +99,7 @@ BAD = [  # more in tests/test_bad_input.py, the bad-input battery
     (["algo=storm_pg", "algo.estimator.beta=1.5"], "algo.estimator.beta must be in [0.0, 1.0], got 1.5"),
     (["diagnostics=3"], "diagnostics must be true or false, got 3"),
     (["algo=page_pg", "algo.estimator.refresh_prob=0"], "algo.estimator.refresh_prob must be in (0.0, 1.0], got 0.0"),
-    (["env=hopper", "env.backend=physx"], ("env.backend='physx' is unknown; choose from generalized, mjx, "
+    (["env=hopper", "env.backend=physx"], ("env.backend='physx' is unknown; choose from generalized, gymnasium, mjx, "
                                           "positional, spring")),
     (["env=pendulum", "algo.form=tabular"], ("algo.form='tabular' is unknown; choose from actor_critic, auto, "
                                             "deterministic, on_policy, trajectory")),

@@ -38,13 +38,15 @@ class EnvConfig:
     horizon: int
     gamma: float
     continuous: bool
-    backend: str | None  # brax envs only (mjx, generalized, ...)
+    backend: str | None  # MuJoCo tasks only: brax's (mjx, generalized, ...) or gymnasium
     policy: str | None  # discrete-action envs only
     policy_options: dict[str, Any]
 
     @property
     def options(self) -> dict[str, Any]:
         """Keyword arguments of ``vrmpo.envs.make``."""
+        if self.backend in envs.HOST_BACKENDS:
+            return {"backend": self.backend, "horizon": self.horizon}
         return {} if self.backend is None else {"backend": self.backend}
 
 
@@ -212,15 +214,38 @@ def _env(cfg: DictConfig) -> EnvConfig:
         options = OmegaConf.to_container(_select(cfg, "env.policy"), resolve=True)
         policy = _choice(cfg, "env.policy.name", policies.POLICIES)
         del options["name"]
+    if name not in envs.MUJOCO and "backend" in cfg.env:
+        raise ConfigError(f"env.backend: env={name} has one simulator; env.backend picks that of the MuJoCo tasks "
+                          f"({', '.join(envs.MUJOCO)})")
+    backend = _choice(cfg, "env.backend", envs.BACKENDS) if name in envs.MUJOCO else None
+    if backend == "gymnasium":
+        _gymnasium_twin(name)
     return EnvConfig(
         name=name,
         horizon=_number(cfg, "env.horizon", int, low=1),
         gamma=_number(cfg, "env.gamma", float, low=0.0, high=1.0, low_open=True),
         continuous=continuous,
-        backend=_choice(cfg, "env.backend", envs.BACKENDS) if name in envs.MUJOCO else None,
+        backend=backend,
         policy=policy,
         policy_options=options,
     )
+
+
+def _gymnasium_twin(name: str) -> None:
+    """Refuses env.backend=gymnasium where gymnasium's MuJoCo envs are missing or lack the task."""
+    try:
+        import gymnasium
+        import gymnasium.envs.mujoco
+    except ImportError as error:
+        raise ConfigError(f"env.backend=gymnasium needs gymnasium's MuJoCo envs, which failed to import "
+                          f"({error}); install them with pip install 'gymnasium[mujoco]'") from None
+    from vrmpo.envs.gymnasium_mujoco import IDS
+
+    try:
+        gymnasium.spec(IDS[name])
+    except gymnasium.error.Error as error:
+        raise ConfigError(f"env.backend=gymnasium: gymnasium {gymnasium.__version__} does not know {IDS[name]} "
+                          f"({error})") from None
 
 
 def _form(cfg: DictConfig, env: EnvConfig) -> str:
@@ -441,6 +466,16 @@ def from_hydra(cfg: DictConfig, given: Sequence[str] = ()) -> RunConfig:
     return run
 
 
+def _devices(cfg: DictConfig, env: EnvConfig) -> int | None:
+    devices = None if _select(cfg, "devices") is None else _number(cfg, "devices", int, low=1)
+    if env.backend in envs.HOST_BACKENDS:
+        if devices not in (None, 1):
+            raise ConfigError(f"devices={devices}: env.backend={env.backend} steps its envs in this process, so the "
+                              f"grid runs on one device; leave devices out")
+        return 1
+    return devices
+
+
 def _run_config(cfg: DictConfig) -> RunConfig:
     env = _env(cfg)
     algo = _algo(cfg, _form(cfg, env))
@@ -467,7 +502,7 @@ def _run_config(cfg: DictConfig) -> RunConfig:
         chunks=_number(cfg, "checkpoint.chunks", int, low=1),
         checkpoint_every=_number(cfg, "checkpoint.every", int, low=0),
         resume=_flag(cfg, "resume"),
-        devices=None if _select(cfg, "devices") is None else _number(cfg, "devices", int, low=1),
+        devices=_devices(cfg, env),
         key=config_key(cfg),
     )
     run.static()  # checks the budget covers one epoch

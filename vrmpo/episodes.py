@@ -2,7 +2,10 @@
 
 Shared by every epoch-based loop (Algorithm 3, TD3/DDPG, PPO/TRPO). An episode
 ends when the env terminates or reaches ``horizon`` steps; only termination
-counts as terminal, so time-limit truncation can bootstrap.
+counts as terminal, so time-limit truncation can bootstrap. Envs stepped on the
+host (``on_host``: ``vrmpo.envs.gymnasium_mujoco``) reset themselves and apply
+the time limit there, and evaluate in a fixed-length scan: a host call cannot
+sit in a while loop that the grid's vmap batches.
 """
 
 from __future__ import annotations
@@ -34,13 +37,18 @@ class Step(NamedTuple):
 
 
 def reset(env, key: jax.Array, num_envs: int) -> Envs:
-    obs, state = jax.vmap(env.reset)(jax.random.split(key, num_envs))
+    if getattr(env, "on_host", False):
+        obs, state = jax.vmap(lambda k: env.host_reset(k, "train"))(jax.random.split(key, num_envs))
+    else:
+        obs, state = jax.vmap(env.reset)(jax.random.split(key, num_envs))
     zeros = jnp.zeros(num_envs)
     return Envs(obs, state, zeros, zeros.astype(jnp.int32))
 
 
 def step(env, horizon: int, envs: Envs, action: jax.Array, key: jax.Array) -> Step:
     """One step of every env with ``action`` [E, ...] (in the env's own units), then auto-reset."""
+    if getattr(env, "on_host", False):
+        return _host_step(env, envs, action)
     e = envs.obs.shape[0]
     env_key, reset_key = jax.random.split(key)
     next_obs, state, reward, terminated = jax.vmap(env.step)(jax.random.split(env_key, e), envs.state, action)
@@ -54,11 +62,23 @@ def step(env, horizon: int, envs: Envs, action: jax.Array, key: jax.Array) -> St
                 jnp.sum(done))
 
 
+def _host_step(env, envs: Envs, action: jax.Array) -> Step:
+    next_obs, obs, reward, terminated, truncated = jax.vmap(lambda s, a: env.host_step(s, a, "train"))(
+        envs.state, action)
+    episode_return = envs.episode_return + reward
+    done = terminated | truncated
+    after = Envs(obs, envs.state, jnp.where(done, 0.0, episode_return), jnp.where(done, 0, envs.episode_length + 1))
+    return Step(after, next_obs, reward, terminated, done, jnp.sum(jnp.where(done, episode_return, 0.0)),
+                jnp.sum(done))
+
+
 def evaluate(env, act: Callable[[jax.Array], jax.Array], key: jax.Array, episodes: int, horizon: int):
     """Mean return and length of ``episodes`` fresh episodes of ``act(obs [n, ...]) -> action [n, ...]``.
 
     The loop stops once every episode has ended (or at ``horizon``).
     """
+    if getattr(env, "on_host", False):
+        return _host_evaluate(env, act, key, episodes, horizon)
     obs, state = jax.vmap(env.reset)(jax.random.split(key, episodes))
 
     def running(c):
@@ -75,3 +95,17 @@ def evaluate(env, act: Callable[[jax.Array], jax.Array], key: jax.Array, episode
     c = jax.lax.while_loop(running, body, (jnp.zeros([], jnp.int32), obs, state, jnp.ones(episodes, bool),
                                            zeros, zeros))
     return jnp.mean(c[4]), jnp.mean(c[5])
+
+
+def _host_evaluate(env, act, key: jax.Array, episodes: int, horizon: int):
+    obs, slots = jax.vmap(lambda k: env.host_reset(k, "eval"))(jax.random.split(key, episodes))
+
+    def body(c, _):
+        obs, alive, ret, length = c
+        next_obs, _, reward, terminated, truncated = jax.vmap(lambda s, a: env.host_step(s, a, "eval"))(
+            slots, act(obs))
+        return (next_obs, alive & ~(terminated | truncated), ret + reward * alive, length + alive), None
+
+    zeros = jnp.zeros(episodes)
+    (_, _, ret, length), _ = jax.lax.scan(body, (obs, jnp.ones(episodes, bool), zeros, zeros), None, length=horizon)
+    return jnp.mean(ret), jnp.mean(length)

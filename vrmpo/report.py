@@ -367,3 +367,7 @@ def _report(parser, args, frame: pd.DataFrame, metric: str, x: str, out: Path) -
     if metric in NOISY:
         print(f"note: {metric} is {NOISY[metric]}, so its max-average, the largest point of a noisy mean curve, "
               f"is biased upward by that noise; final_mean averages it over the final window instead")
+
+
+if __name__ == "__main__":  # python -m vrmpo.report, as the vrmpo-report script
+    main()

@@ -103,6 +103,11 @@ def run(run: RunConfig, out_dir: str | Path, echo=None, root: str | Path | None 
     if run.resume and (done := find_complete(root, run.key)) is not None:
         echo(f"{name}: skipped, the complete results of this config are in {done} (resume=true)")
         return pd.read_csv(done / METRICS_FILE)
+    host = run.env.backend in envs.HOST_BACKENDS  # MuJoCo state on the host: no checkpoint can hold it
+    if host and run.resume:
+        raise ConfigError(f"resume=true: env.backend={run.env.backend} keeps its envs' MuJoCo state in this "
+                          f"process, which no checkpoint holds, and no complete result of this config is under "
+                          f"{root}; run without resume=true to train from the start")
     grid = make_grid(run)
     split = shard.split(len(grid), run.devices)
     start = time.perf_counter()
@@ -157,7 +162,7 @@ def run(run: RunConfig, out_dir: str | Path, echo=None, root: str | Path | None 
             if diverged.all():
                 echo(f"  every run has diverged; stopping after chunk {c + 1}/{num_chunks}")
                 break
-            if run.checkpoint_every and (c + 1) % run.checkpoint_every == 0 and c + 1 < num_chunks:
+            if run.checkpoint_every and not host and (c + 1) % run.checkpoint_every == 0 and c + 1 < num_chunks:
                 pieces = [_concat(pieces)]
                 store.save(c + 1, split.take(state), pieces[0])
                 saved_at = c + 1
@@ -165,15 +170,15 @@ def run(run: RunConfig, out_dir: str | Path, echo=None, root: str | Path | None 
         kept = _keep_incomplete(run, built, grid, pieces, state, split, out_dir)
         where = (f"the last checkpoint (after chunk {saved_at}/{num_chunks}) is in {store.path}" if saved_at else
                  "no checkpoint was saved yet")
+        again = ("run the same command to start again (env.backend=gymnasium keeps no checkpoints)" if host
+                 else "run the same command with resume=true to go on")
         rows = f"the rows of {kept[1]}/{program.epochs} epochs are in {kept[0]}" if kept else "no epoch finished"
         with contextlib.suppress(Exception):  # e.g. the broken pipe that stopped the run: report it below
-            echo(f"  {name} stopped in chunk {at}/{num_chunks}: {rows}; {where}; "
-                 f"run the same command with resume=true to go on")
+            echo(f"  {name} stopped in chunk {at}/{num_chunks}: {rows}; {where}; {again}")
         if isinstance(error, Exception):
             message = (str(error).strip().splitlines() or [""])[0]
             raise Stopped(f"{name}: {type(error).__name__}{': ' + message if message else ''}, in chunk "
-                          f"{at}/{num_chunks}; {rows}; {where}; run the same command with "
-                          f"resume=true to go on") from error
+                          f"{at}/{num_chunks}; {rows}; {where}; {again}") from error
         raise
     finally:
         bar.close()

@@ -3,7 +3,8 @@
 Discrete-action envs have ``num_actions``; those in ``CONTINUOUS`` have
 ``action_size`` and ``action_high`` (actions in [-high, high]). Classic control
 and MuJoCo envs have a flat observation of ``obs_size``.
-brax is imported only when a MuJoCo task is made, since importing it is slow.
+brax (or gymnasium's MuJoCo envs, with ``backend=gymnasium``) is imported only when
+a MuJoCo task is made, since importing it is slow.
 """
 
 from __future__ import annotations
@@ -19,16 +20,22 @@ from vrmpo.envs.random_mdp import RandomMDP
 from vrmpo.envs.short_corridor import ShortCorridor
 
 
-def _brax(brax_name: str, backend: str = "mjx"):
+def _mujoco(name: str, backend: str = "mjx", horizon: int = 1000):
+    if backend == "gymnasium":
+        from vrmpo.envs.gymnasium_mujoco import GymnasiumEnv
+
+        return GymnasiumEnv(name, horizon)
     # mujoco.mjx prints that its optional warp backend is missing; brax warns it is unmaintained.
     with contextlib.redirect_stdout(io.StringIO()), warnings.catch_warnings():
         warnings.filterwarnings("ignore", message="Brax System", category=UserWarning)
         from vrmpo.envs.mjx import BraxEnv
 
-        return BraxEnv(brax_name, backend)
+        return BraxEnv(name, backend)
 
 
-BACKENDS = ("mjx", "generalized", "positional", "spring")  # brax's; see vrmpo.envs.mjx
+BRAX_BACKENDS = ("mjx", "generalized", "positional", "spring")  # see vrmpo.envs.mjx
+BACKENDS = (*BRAX_BACKENDS, "gymnasium")
+HOST_BACKENDS = frozenset({"gymnasium"})  # stepped on the host (vrmpo.envs.gymnasium_mujoco)
 MUJOCO = ("hopper", "walker2d", "halfcheetah", "reacher", "inverted_pendulum", "inverted_double_pendulum")
 
 EXACT = frozenset({"short_corridor", "random_mdp"})  # closed-form J(theta) under the linear softmax policy
@@ -42,7 +49,7 @@ ENVS: dict[str, Callable[..., object]] = {
     "acrobot": partial(GymnaxEnv, "Acrobot-v1"),
     "mountain_car": partial(GymnaxEnv, "MountainCar-v0"),
     "pendulum": partial(GymnaxEnv, "Pendulum-v1"),
-    **{name: partial(_brax, name) for name in MUJOCO},
+    **{name: partial(_mujoco, name) for name in MUJOCO},
 }
 
 

@@ -17,7 +17,7 @@ import jax
 import jax.numpy as jnp
 from brax import envs as brax_envs
 
-from vrmpo.envs import BACKENDS
+from vrmpo.envs import BRAX_BACKENDS
 
 
 class BraxEnv:
@@ -26,8 +26,8 @@ class BraxEnv:
     action_high = 1.0
 
     def __init__(self, brax_name: str, backend: str):
-        if backend not in BACKENDS:
-            raise ValueError(f"env.backend={backend!r} is unknown; choose from {', '.join(BACKENDS)}")
+        if backend not in BRAX_BACKENDS:
+            raise ValueError(f"env.backend={backend!r} is unknown; choose from {', '.join(BRAX_BACKENDS)}")
         self._env = brax_envs.get_environment(brax_name, backend=backend)
         # brax's observation_size runs reset op by op (~1000 small compiles, 10-45 s on the CPU); the
         # abstract shape needs none
