@@ -8,7 +8,7 @@ Each (env, algo) runs the seeds it is missing as one ``vrmpo-train`` run (those 
 one program), written to ``OUT/runs/<env>_<algo>_seeds<first>-<last>/metrics.csv`` with the run's
 overrides beside it in ``overrides.txt``. Seeds that some CSV there already holds are not run again,
 so a killed sweep resumes where it stopped (a cell cut off mid-run goes on from its last
-checkpoint, if its run dir is still there), several processes can share one OUT (give each its own
+checkpoint, if its run dir is still there and its envs are stepped by MJX), several processes can share one OUT (give each its own
 --envs/--algos), and a later call with more --seeds adds only the new ones. A run made with other
 overrides (budget, settings) is refused rather than mixed in. ``--override [ALGO:]KEY=VALUE`` adds a
 Hydra override for every algo, or only for ALGO (``ppo:budget.env_steps=3000000`` gives PPO its own
@@ -39,7 +39,7 @@ import pandas as pd
 from hydra import compose, initialize_config_dir
 from hydra.errors import HydraException
 
-from vrmpo import report, train
+from vrmpo import envs, report, train
 from vrmpo.cli import _conf_dir, one_line
 from vrmpo.config import ConfigError, from_hydra
 from vrmpo.results import METRICS_FILE, read_runs, write_text
@@ -47,6 +47,7 @@ from vrmpo.results import METRICS_FILE, read_runs, write_text
 ALGOS = ("vrmpo", "td3", "ddpg", "ppo", "trpo")  # Table 2's columns
 ENVS = ("walker2d", "halfcheetah", "reacher", "hopper", "inverted_double_pendulum", "inverted_pendulum")
 METRIC, X = "eval_return_mean", "env_steps"
+BACKENDS = {"mjx": "brax's MJX ports of the tasks", "gymnasium": "Gymnasium's v5 tasks on native MuJoCo"}
 # The paper's Table 2 (max-average return over 500 epochs of 5000 steps, Gym -v2 tasks, 10 seeds), quoted
 # only to compare rankings: MJX physics differ, so the values are not comparable with ours.
 PAPER = pd.DataFrame(
@@ -71,7 +72,9 @@ def overrides_for(algo: str, items: list[str]) -> list[str]:
 
 def _overrides(args, env: str, algo: str) -> list[str]:
     """The run's Hydra overrides, seeds apart."""
-    return [f"env={env}", f"algo={algo}", f"budget.env_steps={args.env_steps}", *overrides_for(algo, args.override)]
+    backend = [] if args.env_backend == "mjx" else [f"env.backend={args.env_backend}"]  # mjx: the env configs'
+    return [f"env={env}", f"algo={algo}", *backend, f"budget.env_steps={args.env_steps}",
+            *overrides_for(algo, args.override)]
 
 
 def _blocks(seeds: list[int]) -> list[list[int]]:
@@ -111,8 +114,10 @@ def run_all(args) -> list[Path]:
                 try:
                     with initialize_config_dir(config_dir=_conf_dir(), version_base="1.3"):
                         # resume=true: a cell killed after a checkpoint goes on from it when called again
+                        # (host-stepped envs keep no checkpoint: such a cell starts again)
+                        resume = [] if args.env_backend in envs.HOST_BACKENDS else ["resume=true"]
                         cfg = compose("config", overrides=[*overrides, f"seed={block[0]}", f"num_seeds={len(block)}",
-                                                           "resume=true"])
+                                                           *resume])
                     run = from_hydra(cfg)
                     if run.algo.form == "trajectory":
                         raise ConfigError(f"algo={algo} on env={env} is a trajectory method; Table 2 needs "
@@ -212,6 +217,9 @@ def main(argv=None) -> None:
     parser.add_argument("--override", action="append", default=[], metavar="[ALGO:]KEY=VALUE",
                         help="a Hydra override for every algo, or for ALGO only; repeatable")
     parser.add_argument("--out", type=Path, default=Path("results/table2"), help="output dir (default: %(default)s)")
+    parser.add_argument("--env-backend", choices=("mjx", "gymnasium"), default="mjx",
+                        help="MuJoCo simulator: brax's MJX tasks or Gymnasium's v5 tasks on the host "
+                             "(default: %(default)s)")
     parser.add_argument("--report-only", action="store_true", help="only tabulate the runs already in OUT")
     args = parser.parse_args(argv)
     start = time.perf_counter()
@@ -234,12 +242,14 @@ def main(argv=None) -> None:
               f"- machine: {platform.processor() or platform.machine()}, {jax.device_count()} x "
               f"{device.device_kind} ({device.platform})\n- budget: {args.env_steps:,} env steps per run unless an "
               f"--override says otherwise (see the budget table)\n"
+              f"- env backend: {args.env_backend} ({BACKENDS[args.env_backend]})\n"
               f"- seeds: {args.seed}..{args.seed + args.seeds - 1}\n- wall time of this call: "
               f"{time.perf_counter() - start:.0f} s (runs kept from earlier calls not included)\n\n"
               "Cells: max-average evaluation return over epochs (the largest across-seed mean; the paper's "
               "statistic), then in brackets the last epoch's mean ± std over seeds. Bold: the best per env.\n\n"
-              + table_md + "\n## Rankings against the paper's Table 2\n\nMJX physics differ from Gym's -v2 "
-              "tasks, so only the orders compare (the paper's values are in scripts/table2.py, PAPER).\n\n" + order)
+              + table_md + f"\n## Rankings against the paper's Table 2\n\nThe tasks here ({BACKENDS[args.env_backend]}) "
+              "differ from the paper's Gym -v2 tasks, so only the orders compare (the paper's values are in "
+              "scripts/table2.py, PAPER).\n\n" + order)
     written.append(write_text(args.out / "README.md", readme))
     for path in written:
         print(f"wrote {path}")

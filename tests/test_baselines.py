@@ -104,8 +104,8 @@ def test_trpo_step_keeps_the_kl_bound_and_does_not_lower_the_surrogate():
 
 def _td3_static(**changes) -> td3.Static:
     base = td3.Static(critics=2, policy_noise=0.2, noise_clip=0.5, policy_delay=2, tau=0.005, exploration_noise=0.1,
-                      num_envs=1, memory=64, minibatch=16, start_steps=0, updates=1, eval_episodes=1, epochs=1, iterations=1,
-                      horizon=200)
+                      num_envs=1, memory=64, minibatch=16, start_steps=0, updates=1, eval_episodes=1, hidden=(400, 300),
+                      epochs=1, iterations=1, horizon=200)
     return dataclasses.replace(base, **changes)
 
 
@@ -132,6 +132,12 @@ def test_td3_delays_the_actor_and_soft_updates_the_targets(delay):
     expected = jax.tree.map(lambda b, x: 0.005 * x + 0.995 * b, learner.actor_target, stepped.actor)
     for got, want in zip(jax.tree.leaves(stepped.actor_target), jax.tree.leaves(expected)):
         np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-7)
+
+
+def test_td3_builds_actor_and_critics_of_the_configured_widths():
+    learner = td3.make_agent(_td3_static(hidden=(32, 16)), envs.make("pendulum")).init(jax.random.key(0))
+    assert [w.shape for w, _ in learner.actor] == [(3, 32), (32, 16), (16, 1)]
+    assert [w.shape for w, _ in learner.critic] == [(2, 4, 32), (2, 32, 16), (2, 16, 1)]  # twin critics stacked
 
 
 @pytest.mark.parametrize("updates", [1, 3])

@@ -26,15 +26,18 @@ ENV = os.environ | {"PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.envir
 MAIN_OPTIONS = {
     "bench_checkpoint.py": ["--seeds", "--env-steps", "--memory"],
     "bench_gpu.py": ["--env", "--num-envs", "--seeds", "--algos", "--parts", "--iterations", "--out"],
+    "bench_gymnasium.py": ["--env", "--envs", "--steps", "--repeats", "--no-mjx", "--out"],
     "bench_grid.py": ["--env", "--algo", "--trajectories", "--repeats"],
     "bench_mjx.py": ["--env", "--num-envs", "--iterations", "--out"],
     "bench_ppo_peer.py": ["--seeds", "--env-steps", "--num-envs", "--evals", "--only", "--out"],
+    "bench_td3_peer.py": ["--cleanrl", "--seeds", "--env-steps", "--start-steps", "--out"],
     "bench_rollout.py": ["--env", "--trajectories", "--iterations", "--repeats"],
     "bench_shard.py": ["--out", "--devices", "--env", "--trajectories", "--repeats"],
     "figure1_report.py": ["RUNS_DIR", "OUT_DIR"],
     "figure2_report.py": ["RUNS_DIR", "OUT_DIR"],
     "sample_complexity.py": ["--env", "--estimators", "--eps", "--cap0", "--seeds", "--out"],
-    "table2.py": ["--envs", "--algos", "--env-steps", "--seeds", "--override", "--out", "--report-only"],
+    "table2.py": ["--envs", "--algos", "--env-steps", "--seeds", "--override", "--out", "--env-backend",
+                 "--report-only"],
 }
 CPU_SHELL = ["algorithm3_cpu.sh", "baselines_cpu.sh", "cartpole_defaults.sh", "figure1.sh", "figure2.sh"]
 GPU_SHELL = ["gpu_bench.sh", "gpu_smoke.sh", "shard_gpu.sh", "table2_gpu.sh"]
@@ -157,6 +160,18 @@ def test_bench_gpu_times_raw_stepping_and_our_off_and_on_policy_programs(tmp_pat
     assert "algo.updates=1" in rows[1]["overrides"] and "algo.update.minibatches=2" in rows[2]["overrides"]
     text = (tmp_path / "bench.md").read_text()
     assert "- vrmpo x 1 seeds: " in text and "- ppo x 1 seeds: " in text
+
+
+def test_bench_gymnasium_times_every_stepper_at_every_size(tmp_path):
+    python("bench_gymnasium.py", "--env", "inverted_pendulum", "--envs", "1", "3", "--steps", "60", "--repeats", "1",
+           "--no-mjx", "--out", tmp_path)
+    frame = pd.read_csv(tmp_path / "bench.csv")
+    assert frame.envs.tolist() == [1, 3] and frame.batch_steps.tolist() == [60, 20]
+    for column in ("gymnasium", "loop", "ours"):
+        assert (np.isfinite(frame[column]) & (frame[column] > 0)).all(), column
+    np.testing.assert_allclose(frame.ours_vs_gymnasium, frame.gymnasium / frame.ours - 1)
+    text = (tmp_path / "bench.md").read_text()
+    assert text.startswith("# env.backend=gymnasium speed: InvertedPendulum-v5") and "CPU cores" in text
 
 
 @pytest.mark.slow

@@ -22,7 +22,7 @@ def _static(**changes) -> vrmpo_ac.Static:
     base = vrmpo_ac.Static(mirror="lp", step_size="fixed", epochs=2, iterations=30, num_envs=2, horizon=200,
                            memory=500, minibatch=16, inner_steps=2, start_steps=20, critic_lr=1e-3, kappa=0.995,
                            exploration_std=0.2, actor_loss="likelihood", actor_actions="policy",
-                           soft_update="target", updates=1, eval_episodes=2)
+                           soft_update="target", updates=1, eval_episodes=2, hidden=(400, 300))
     return dataclasses.replace(base, **changes)
 
 

@@ -283,7 +283,7 @@ def _lr(cfg: DictConfig) -> float:
     return _number(cfg, "algo.lr", float, low=0.0, low_open=True)
 
 
-def _off_policy(cfg: DictConfig) -> dict[str, int]:
+def _off_policy(cfg: DictConfig) -> dict[str, object]:
     """The keys of ``off_policy.Settings``, shared by Algorithm 3 and TD3/DDPG."""
     return {
         "num_envs": _number(cfg, "algo.num_envs", int, low=1),
@@ -292,6 +292,7 @@ def _off_policy(cfg: DictConfig) -> dict[str, int]:
         "start_steps": _number(cfg, "algo.start_steps", int, low=0),
         "updates": _number(cfg, "algo.updates", int, low=1),
         "eval_episodes": _number(cfg, "algo.eval_episodes", int, low=1),
+        "hidden": _hidden(cfg),
     }
 
 

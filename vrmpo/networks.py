@@ -1,6 +1,6 @@
 """The continuous-control networks shared by Algorithm 3 and the baselines (paper D.5).
 
-Two ReLU layers of 400 and 300 units. The actor ends in tanh, so its output
+ReLU layers of ``hidden`` units (D.5: 400 and 300, ``HIDDEN``). The actor ends in tanh, so its output
 lies in [-1, 1] (scaled to the action bounds by the caller); a critic maps a
 concatenated (s, a) to one value. Params are lists of (W [in, out], b [out]).
 """
@@ -35,8 +35,8 @@ def mlp_apply(params, x: jax.Array) -> jax.Array:
     return x @ w + b
 
 
-def actor_init(key: jax.Array, obs_size: int, action_size: int):
-    return mlp_init(key, [obs_size, *HIDDEN, action_size])
+def actor_init(key: jax.Array, obs_size: int, action_size: int, hidden: Sequence[int] = HIDDEN):
+    return mlp_init(key, [obs_size, *hidden, action_size])
 
 
 def actor_apply(params, obs: jax.Array) -> jax.Array:
@@ -44,9 +44,9 @@ def actor_apply(params, obs: jax.Array) -> jax.Array:
     return jnp.tanh(mlp_apply(params, obs))
 
 
-def critic_init(key: jax.Array, obs_size: int, action_size: int, num: int = 2):
+def critic_init(key: jax.Array, obs_size: int, action_size: int, num: int = 2, hidden: Sequence[int] = HIDDEN):
     """``num`` independent critics (2: the pair of double Q), their params stacked on a leading axis."""
-    return jax.vmap(lambda k: mlp_init(k, [obs_size + action_size, *HIDDEN, 1]))(jax.random.split(key, num))
+    return jax.vmap(lambda k: mlp_init(k, [obs_size + action_size, *hidden, 1]))(jax.random.split(key, num))
 
 
 def critic_apply(params, obs: jax.Array, action: jax.Array) -> jax.Array:

@@ -13,6 +13,7 @@ exploration_noise: 0.1   # std of the Gaussian exploration noise in [-1, 1] unit
 num_envs: 1              # envs stepped per iteration (sfujim: one); one update per iteration
 memory: 1000000          # replay capacity (sfujim ReplayBuffer max_size)
 minibatch: 256           # (sfujim batch_size)
+hidden: [400, 300]       # ReLU layers of actor and critics (D.5)
 start_steps: 25000       # env steps of uniform random actions first (sfujim start_timesteps)
 updates: 1               # learn calls per iteration (sfujim: one per env step); raise it with num_envs
 epoch_steps: 5000        # env steps between evaluations (sfujim eval_freq; D.5: 5000 iterations per epoch)

@@ -10,6 +10,7 @@ defaults:
 name: vrmpo
 form: auto
 minibatch: 100          # N (D.5)
+hidden: [400, 300]       # ReLU layers of actor and critics (D.5)
 memory: 1000000         # |D| (D.5)
 num_envs: 1             # envs stepped per iteration, vmapped (1 in the paper)
 epoch_steps: 5000       # env steps per epoch (D.5: 5000 iterations per epoch); evaluation after each

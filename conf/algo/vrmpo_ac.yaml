@@ -9,6 +9,7 @@ lr: 0.004               # alpha of the actor's mirror step (eq. 73), from D.5's 
 step_size: fixed        # fixed: alpha = lr (the paper) | normalised: every step has Euclidean length lr (NOT in the paper)
 inner_steps: 4          # m - 1: recursive actor steps after G_{k,0}, and critic steps, per iteration (not in the paper)
 minibatch: 100          # N (D.5)
+hidden: [400, 300]       # ReLU layers of actor and critics (D.5)
 memory: 1000000         # |D| (D.5)
 num_envs: 1             # envs stepped per iteration, vmapped (1 in the paper)
 epoch_steps: 5000       # env steps per epoch (D.5: 5000 iterations per epoch); evaluation after each

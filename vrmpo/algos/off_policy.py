@@ -38,6 +38,7 @@ class Settings:
     start_steps: int  # env steps of uniform random actions before learning
     updates: int  # agent.learn calls per iteration after the warm-up
     eval_episodes: int
+    hidden: tuple[int, ...]  # ReLU layer widths of actor and critics (D.5: 400, 300)
 
     @property
     def steps_per_iteration(self) -> int:

@@ -69,8 +69,8 @@ def make_agent(static: Static, env) -> off_policy.Agent:
 
     def init(key: jax.Array) -> Learner:
         actor_key, critic_key = jax.random.split(key)
-        actor = networks.actor_init(actor_key, obs_size, action_size)
-        critic = networks.critic_init(critic_key, obs_size, action_size, static.critics)
+        actor = networks.actor_init(actor_key, obs_size, action_size, static.hidden)
+        critic = networks.critic_init(critic_key, obs_size, action_size, static.critics, static.hidden)
         return Learner(actor, critic, actor, critic, _adam(1.0).init(actor), _adam(1.0).init(critic),
                        jnp.zeros([], jnp.int32))
 

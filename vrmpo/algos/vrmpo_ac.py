@@ -180,8 +180,8 @@ def make_train(static: Static, env):
 
     def init(key: jax.Array) -> Learner:
         actor_key, critic_key = jax.random.split(key)
-        actor = networks.actor_init(actor_key, obs_size, action_size)
-        critic = networks.critic_init(critic_key, obs_size, action_size)
+        actor = networks.actor_init(actor_key, obs_size, action_size, static.hidden)
+        critic = networks.critic_init(critic_key, obs_size, action_size, hidden=static.hidden)
         return Learner(Nets(actor, critic, actor, critic), critic_opt.init(critic))
 
     def update_actor(nets: Nets, memory, hp: HParams, key):
