@@ -190,7 +190,7 @@ cli.main()
       r"rows of 60/80 epochs are in .*metrics.incomplete.csv; the last checkpoint \(after chunk 2/4\) is in .*; "
       r"run the same command with resume=true to go on")),
     ("KeyboardInterrupt()", 130,
-     r"vrmpo-train: interrupted; run the same command with resume=true to go on from the last checkpoint")])
+     r"vrmpo-train: interrupted; run the same command with resume=true to go on")])
 def test_vrmpo_train_ends_a_failed_or_interrupted_run_with_one_line(error, status, line, tmp_path):
     args = ["algo=mpo", "num_seeds=2", "budget.trajectories=80", "checkpoint.chunks=4", "checkpoint.every=1",
             f"hydra.run.dir={tmp_path}"]

@@ -193,3 +193,28 @@ def test_table2_runs_on_gymnasium_and_refuses_to_mix_backends(tmp_path):
     mixed = subprocess.run([sys.executable, str(script), *tiny], capture_output=True, text=True, timeout=300,
                            check=False)  # the same dir with the default MJX backend
     assert mixed.returncode != 0 and "was made with" in mixed.stderr and "Traceback" not in mixed.stderr
+
+
+INTERRUPTED_CLI = """import sys
+from tqdm import tqdm
+from vrmpo import cli
+update, calls = tqdm.update, []
+def interrupting(self, *args):
+    calls.append(1)
+    if len(calls) == 2:
+        raise KeyboardInterrupt
+    return update(self, *args)
+tqdm.update = interrupting
+sys.argv[0] = "vrmpo-train"
+cli.main()
+"""
+
+
+@pytest.mark.slow
+def test_ctrl_c_says_to_start_again_since_no_checkpoint_holds_the_host_envs(tmp_path):
+    res = subprocess.run([sys.executable, "-c", INTERRUPTED_CLI, "algo=td3", *TINY, f"hydra.run.dir={tmp_path}"],
+                         capture_output=True, text=True, timeout=600, check=False)  # Ctrl-C after chunk 2
+    assert res.returncode == 130, res.stderr
+    assert res.stderr.strip().splitlines() == ["vrmpo-train: interrupted; run the same command to start again "
+                                               "(env.backend=gymnasium keeps no checkpoints)"]
+    assert "stopped in chunk 2/3" in res.stdout and (tmp_path / "metrics.incomplete.csv").is_file()

@@ -262,11 +262,14 @@ def main() -> None:
             raise
         print(f"vrmpo-train: error: {one_line(error)}", file=stderr)
         sys.exit(USER_ERROR)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as error:
         if full_error:
             raise
-        print("vrmpo-train: interrupted; run the same command with resume=true to go on from the last "
-              "checkpoint", file=stderr)
+        from vrmpo.results import Interrupted
+
+        # the run's own advice once training began (host-stepped envs keep no checkpoint)
+        again = error.args[0] if isinstance(error, Interrupted) else "run the same command with resume=true to go on"
+        print(f"vrmpo-train: interrupted; {again}", file=stderr)
         sys.exit(INTERRUPTED)
     except Exception as error:
         if full_error or (problem := _setup_os_error(error)) is None:

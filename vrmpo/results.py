@@ -23,6 +23,10 @@ class Stopped(Exception):
     message says what failed and where the rows so far and the last checkpoint are."""
 
 
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C once training has begun; its message says how to go on (resume or start again)."""
+
+
 def tidy(metrics: dict[str, np.ndarray], grid: dict[str, np.ndarray], constants: dict[str, object]) -> pd.DataFrame:
     """One row per (grid member, iteration).
 

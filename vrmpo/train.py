@@ -26,6 +26,7 @@ from vrmpo.results import (
     INCOMPLETE_FILE,
     METRICS_FILE,
     RUN_FILE,
+    Interrupted,
     Stopped,
     find_complete,
     tidy,
@@ -179,6 +180,8 @@ def run(run: RunConfig, out_dir: str | Path, echo=None, root: str | Path | None 
             message = (str(error).strip().splitlines() or [""])[0]
             raise Stopped(f"{name}: {type(error).__name__}{': ' + message if message else ''}, in chunk "
                           f"{at}/{num_chunks}; {rows}; {where}; {again}") from error
+        if isinstance(error, KeyboardInterrupt):
+            raise Interrupted(again) from error
         raise
     finally:
         bar.close()
