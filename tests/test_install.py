@@ -17,7 +17,7 @@ REPO = Path(__file__).resolve().parents[1]
 def test_non_editable_install_runs_from_another_directory(tmp_path):
     source = tmp_path / "src"
     shutil.copytree(REPO, source, ignore=shutil.ignore_patterns(
-        ".git", ".venv", "results", "outputs", "multirun", "build", "*.egg-info", "__pycache__", ".whl"))
+        ".git", ".venv*", "results", "outputs", "multirun", "build", "*.egg-info", "__pycache__", ".whl"))
     site = tmp_path / "site"
     subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--target", str(site),
                     str(source)], check=True, timeout=600)
