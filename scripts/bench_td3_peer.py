@@ -214,12 +214,13 @@ def main() -> None:
     returns.to_csv(args.out / "returns.csv", index=False)
     table = curves(returns, args.out / "curves.png")
     last = table[table.window == table.window.max()].set_index("impl")
-    commit = subprocess.run(["git", "-C", str(args.cleanrl), "rev-parse", "--short", "HEAD"], capture_output=True,
-                            text=True, check=False).stdout.strip()
+    commit, ours_commit = (subprocess.run(["git", "-C", str(d), "rev-parse", "--short", "HEAD"], capture_output=True,
+                                          text=True, check=False).stdout.strip()
+                           for d in (args.cleanrl, Path(__file__).parent))
     lines = [f"# TD3 on Hopper-v5: ours against CleanRL ({args.seeds} seeds, {args.env_steps:,} env steps each)", "",
              (f"- machine: {platform.machine()}, {os.cpu_count()} CPU cores, jax {jax.__version__} "
              f"({jax.default_backend()}), gymnasium {gymnasium.__version__}"),
-             f"- ours: `{ours_cmd}` ({ours_s:.0f} s, seeds vmapped)",
+             f"- ours{f' {ours_commit}' if ours_commit else ''}: `{ours_cmd}` ({ours_s:.0f} s, seeds vmapped)",
              (f"- CleanRL{f' {commit}' if commit else ''}: `{peer_cmd} --seed S` for S in 0..{args.seeds - 1} "
              f"({peer_s:.0f} s, one after another), through `{command}`"), "",
              (f"Training-episode return in the last window of {WINDOW:,} env steps (ending at "

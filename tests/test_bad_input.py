@@ -1,4 +1,4 @@
-"""The bad-input battery (issue 8): the installed ``vrmpo-train`` fed bad input exits with status 2 and
+"""The bad-input battery: the installed ``vrmpo-train`` fed bad input exits with status 2 and
 exactly one line on stderr, ``vrmpo-train: error: ...``, naming the key and what is allowed; there is
 no traceback and no metrics.csv anywhere. (tests/test_cli.py keeps a few more algorithm-specific keys.)
 

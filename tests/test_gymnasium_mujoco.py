@@ -175,23 +175,27 @@ def test_missing_gymnasium_mujoco_is_one_line(tmp_path):
 
 
 @pytest.mark.slow
-def test_table2_runs_on_gymnasium_and_refuses_to_mix_backends(tmp_path):
+def test_table2_cpu_sh_runs_on_gymnasium_and_table2_refuses_to_mix_backends(tmp_path):
+    """scripts/table2_cpu.sh (table2.py --env-backend gymnasium) with a tiny budget, then table2.py's default."""
     from pathlib import Path
 
-    script = Path(__file__).parents[1] / "scripts" / "table2.py"
+    scripts = Path(__file__).parents[1] / "scripts"
     out = tmp_path / "t2"
-    tiny = ["--envs", "inverted_pendulum", "--algos", "ppo", "--env-steps", "64", "--seeds", "1", "--out", str(out),
+    tiny = ["--envs", "inverted_pendulum", "--algos", "ppo", "--env-steps", "64", "--seeds", "1",
             "--override", "algo.epoch_steps=32", "--override", "algo.rollout_steps=16", "--override",
             "algo.eval_episodes=1", "--override", "algo.update.minibatches=1", "--override", "algo.value_minibatches=1",
             "--override", "algo.hidden=[8]"]
-    res = subprocess.run([sys.executable, str(script), *tiny, "--env-backend", "gymnasium"], capture_output=True,
-                         text=True, timeout=600, check=False)
+    path = f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}"  # this venv's python
+    res = subprocess.run(["bash", str(scripts / "table2_cpu.sh"), str(out), *tiny], capture_output=True, text=True,
+                         timeout=600, check=False, env={**os.environ, "PATH": path})
     assert res.returncode == 0, res.stderr[-2000:]
+    made = (out / "runs" / "inverted_pendulum_ppo_seeds0-0" / "overrides.txt").read_text()
+    assert made.startswith("env=inverted_pendulum algo=ppo env.backend=gymnasium budget.env_steps=64 "), made
     frame = pd.read_csv(out / "runs" / "inverted_pendulum_ppo_seeds0-0" / "metrics.csv")
     assert set(frame.backend) == {"gymnasium"} and frame.eval_length_mean.gt(0).all()
     assert "- env backend: gymnasium (Gymnasium's v5 tasks" in (out / "README.md").read_text()
-    mixed = subprocess.run([sys.executable, str(script), *tiny], capture_output=True, text=True, timeout=300,
-                           check=False)  # the same dir with the default MJX backend
+    mixed = subprocess.run([sys.executable, str(scripts / "table2.py"), *tiny, "--out", str(out)],
+                           capture_output=True, text=True, timeout=300, check=False)  # the default MJX backend
     assert mixed.returncode != 0 and "was made with" in mixed.stderr and "Traceback" not in mixed.stderr
 
 

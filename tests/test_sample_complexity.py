@@ -1,4 +1,4 @@
-"""scripts/sample_complexity.py (issue 7): hitting counts, schedules and fits against hand-computed values,
+"""scripts/sample_complexity.py: hitting counts, schedules and fits against hand-computed values,
 and a tiny end-to-end run of the script."""
 
 import subprocess

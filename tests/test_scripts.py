@@ -39,7 +39,8 @@ MAIN_OPTIONS = {
     "table2.py": ["--envs", "--algos", "--env-steps", "--seeds", "--override", "--out", "--env-backend",
                  "--report-only"],
 }
-CPU_SHELL = ["algorithm3_cpu.sh", "baselines_cpu.sh", "cartpole_defaults.sh", "figure1.sh", "figure2.sh"]
+CPU_SHELL = ["algorithm3_cpu.sh", "baselines_cpu.sh", "cartpole_defaults.sh", "figure1.sh", "figure2.sh",
+             "table2_cpu.sh"]  # table2_cpu.sh runs in test_gymnasium_mujoco.py
 GPU_SHELL = ["gpu_bench.sh", "gpu_smoke.sh", "shard_gpu.sh", "table2_gpu.sh"]
 NETWORK_SHELL = ["wheelhouse.sh"]  # downloads every pinned wheel: only its argument handling runs here
 
