@@ -219,6 +219,6 @@ def test_ctrl_c_says_to_start_again_since_no_checkpoint_holds_the_host_envs(tmp_
     res = subprocess.run([sys.executable, "-c", INTERRUPTED_CLI, "algo=td3", *TINY, f"hydra.run.dir={tmp_path}"],
                          capture_output=True, text=True, timeout=600, check=False)  # Ctrl-C after chunk 2
     assert res.returncode == 130, res.stderr
-    assert res.stderr.strip().splitlines() == ["vrmpo-train: interrupted; run the same command to start again "
-                                               "(env.backend=gymnasium keeps no checkpoints)"]
+    assert res.stderr.strip().splitlines() == [("vrmpo-train: interrupted; run the same command to start again "
+                                               "(env.backend=gymnasium keeps no checkpoints)")]
     assert "stopped in chunk 2/3" in res.stdout and (tmp_path / "metrics.incomplete.csv").is_file()

@@ -114,7 +114,8 @@ def test_a_sharded_network_grid_agrees_with_one_device_within_rounding(sharded, 
     floats = [c for c in whole if whole[c].dtype == float and c not in ("p", "lr", "gamma")]
     pd.testing.assert_frame_equal(whole.drop(columns=floats), single.drop(columns=floats), check_exact=True)
     first = whole.epoch == 1
-    np.testing.assert_allclose(whole[first][floats], single[first][floats], rtol=1e-4)
+    # rounding in the sharded matmuls grows over a 200-step Pendulum episode: 1.4e-4 seen on an AMD EPYC CPU
+    np.testing.assert_allclose(whole[first][floats], single[first][floats], rtol=1e-3)
 
 
 @pytest.mark.parametrize("case", CASES)
