@@ -8,8 +8,8 @@ Each (env, algo) runs the seeds it is missing as one ``vrmpo-train`` run (those 
 one program), written to ``OUT/runs/<env>_<algo>_seeds<first>-<last>/metrics.csv`` with the run's
 overrides beside it in ``overrides.txt``. Seeds that some CSV there already holds are not run again,
 so a killed sweep resumes where it stopped (a cell cut off mid-run goes on from its last
-checkpoint, if its run dir is still there and its envs are stepped by MJX), several processes can share one OUT (give each its own
---envs/--algos), and a later call with more --seeds adds only the new ones. A run made with other
+checkpoint, if its run dir is still there and its envs are stepped by MJX), several processes can
+share one OUT (give each its own --envs/--algos), and a later call with more --seeds adds only the new ones. A run made with other
 overrides (budget, settings) is refused rather than mixed in. ``--override [ALGO:]KEY=VALUE`` adds a
 Hydra override for every algo, or only for ALGO (``ppo:budget.env_steps=3000000`` gives PPO its own
 budget). ``--report-only`` skips running. Then, from the CSVs:
@@ -72,7 +72,7 @@ def overrides_for(algo: str, items: list[str]) -> list[str]:
 
 def _overrides(args, env: str, algo: str) -> list[str]:
     """The run's Hydra overrides, seeds apart."""
-    backend = [] if args.env_backend == "mjx" else [f"env.backend={args.env_backend}"]  # mjx: the env configs'
+    backend = [] if args.env_backend == "mjx" else [f"env.backend={args.env_backend}"]  # mjx: the configs' default
     return [f"env={env}", f"algo={algo}", *backend, f"budget.env_steps={args.env_steps}",
             *overrides_for(algo, args.override)]
 
