@@ -9,8 +9,8 @@ one program), written to ``OUT/runs/<env>_<algo>_seeds<first>-<last>/metrics.csv
 overrides beside it in ``overrides.txt``. Seeds that some CSV there already holds are not run again,
 so a killed sweep resumes where it stopped (a cell cut off mid-run goes on from its last
 checkpoint, if its run dir is still there and its envs are stepped by MJX), several processes can
-share one OUT (give each its own --envs/--algos), and a later call with more --seeds adds only the new ones. A run made with other
-overrides (budget, settings) is refused rather than mixed in. ``--override [ALGO:]KEY=VALUE`` adds a
+share one OUT (give each its own --envs/--algos), and a later call with more --seeds adds only the
+new ones. A run made with other overrides (budget, settings) is refused rather than mixed in. ``--override [ALGO:]KEY=VALUE`` adds a
 Hydra override for every algo, or only for ALGO (``ppo:budget.env_steps=3000000`` gives PPO its own
 budget). ``--report-only`` skips running. Then, from the CSVs:
 
