@@ -10,9 +10,9 @@ overrides beside it in ``overrides.txt``. Seeds that some CSV there already hold
 so a killed sweep resumes where it stopped (a cell cut off mid-run goes on from its last
 checkpoint, if its run dir is still there and its envs are stepped by MJX), several processes can
 share one OUT (give each its own --envs/--algos), and a later call with more --seeds adds only the
-new ones. A run made with other overrides (budget, settings) is refused rather than mixed in. ``--override [ALGO:]KEY=VALUE`` adds a
-Hydra override for every algo, or only for ALGO (``ppo:budget.env_steps=3000000`` gives PPO its own
-budget). ``--report-only`` skips running. Then, from the CSVs:
+new ones. A run made with other overrides (budget, settings) is refused rather than mixed in.
+``--override [ALGO:]KEY=VALUE`` adds a Hydra override for every algo, or only for ALGO
+(``ppo:budget.env_steps=3000000`` gives PPO its own budget). ``--report-only`` skips running. Then, from the CSVs:
 
 - ``table2.md`` / ``table2.tex``: env x algo, the max-average return (the paper's statistic: the
   largest value over epochs of the across-seed mean of the evaluation return) and the final return
