@@ -265,10 +265,10 @@ def main() -> None:
     except KeyboardInterrupt as error:
         if full_error:
             raise
-        from vrmpo.results import Interrupted
+        from vrmpo.results import RESUME, Interrupted
 
         # the run's own advice once training began (host-stepped envs keep no checkpoint)
-        again = error.args[0] if isinstance(error, Interrupted) else "run the same command with resume=true to go on"
+        again = error.args[0] if isinstance(error, Interrupted) else RESUME
         print(f"vrmpo-train: interrupted; {again}", file=stderr)
         sys.exit(INTERRUPTED)
     except Exception as error:

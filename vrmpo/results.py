@@ -23,6 +23,9 @@ class Stopped(Exception):
     message says what failed and where the rows so far and the last checkpoint are."""
 
 
+RESUME = "run the same command with resume=true to go on"  # the advice when a checkpoint can hold the run
+
+
 class Interrupted(KeyboardInterrupt):
     """Ctrl-C once training has begun; its message says how to go on (resume or start again)."""
 

@@ -25,6 +25,7 @@ from vrmpo.config import ConfigError, RunConfig
 from vrmpo.results import (
     INCOMPLETE_FILE,
     METRICS_FILE,
+    RESUME,
     RUN_FILE,
     Interrupted,
     Stopped,
@@ -172,7 +173,7 @@ def run(run: RunConfig, out_dir: str | Path, echo=None, root: str | Path | None 
         where = (f"the last checkpoint (after chunk {saved_at}/{num_chunks}) is in {store.path}" if saved_at else
                  "no checkpoint was saved yet")
         again = ("run the same command to start again (env.backend=gymnasium keeps no checkpoints)" if host
-                 else "run the same command with resume=true to go on")
+                 else RESUME)
         rows = f"the rows of {kept[1]}/{program.epochs} epochs are in {kept[0]}" if kept else "no epoch finished"
         with contextlib.suppress(Exception):  # e.g. the broken pipe that stopped the run: report it below
             echo(f"  {name} stopped in chunk {at}/{num_chunks}: {rows}; {where}; {again}")
