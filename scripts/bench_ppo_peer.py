@@ -58,7 +58,6 @@ import functools
 import io
 import json
 import os
-import platform
 import re
 import shlex
 import sys
@@ -71,7 +70,7 @@ import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 
-from vrmpo.results import write_text
+from vrmpo.results import cpu_name, write_text
 
 ENV = "inverted_pendulum"
 EPISODE_LENGTH = 1000
@@ -222,12 +221,6 @@ def markdown(table: pd.DataFrame, args, evals: int, updates: int, budget: int) -
             f"Command: `{shlex.join(['python', *sys.argv])}`\n")
 
 
-def cpu_name() -> str:
-    with contextlib.suppress(OSError):
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    return platform.processor() or platform.machine()
 
 
 def main() -> None:

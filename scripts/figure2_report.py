@@ -16,7 +16,6 @@ README.md (provenance and the answers, generated).
 
 import argparse
 import os
-import platform
 import subprocess
 from pathlib import Path
 
@@ -24,7 +23,7 @@ import numpy as np
 import pandas as pd
 
 from vrmpo import report
-from vrmpo.results import read_runs, write_csv
+from vrmpo.results import cpu_name, read_runs, write_csv
 
 FINAL = 0.1  # final window: the last 10% of iterations
 SHOWN = (2.0, 3.0, 4.0, 5.0)
@@ -101,8 +100,7 @@ def main(runs_dir, out_dir):
     wall = int((runs_dir / "normalised" / "wall_seconds.txt").read_text())
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
                             check=False).stdout.strip()
-    cpu = next((ln.split(":", 1)[1].strip() for ln in Path("/proc/cpuinfo").read_text().splitlines()
-                if ln.startswith("model name")), platform.processor())
+    cpu = cpu_name()
     in_range = fixed_table[fixed_table.lr >= 0.0099].groupby("env").final_mean.max()
     paper_range = ", ".join(f"{env} {value:.1f}" for env, value in in_range.items())
     edges = []

@@ -27,7 +27,7 @@ new ones. A run made with other overrides (budget, settings) is refused rather t
 from __future__ import annotations
 
 import argparse
-import platform
+import os
 import shlex
 import sys
 import time
@@ -42,7 +42,7 @@ from hydra.errors import HydraException
 from vrmpo import envs, report, train
 from vrmpo.cli import _conf_dir, one_line
 from vrmpo.config import ConfigError, from_hydra
-from vrmpo.results import METRICS_FILE, read_runs, write_text
+from vrmpo.results import METRICS_FILE, cpu_name, read_runs, write_text
 
 ALGOS = ("vrmpo", "td3", "ddpg", "ppo", "trpo")  # Table 2's columns
 ENVS = ("walker2d", "halfcheetah", "reacher", "hopper", "inverted_double_pendulum", "inverted_pendulum")
@@ -239,7 +239,7 @@ def main(argv=None) -> None:
                                       band="std"))
     device = jax.devices()[0]
     readme = (f"# Table 2 / Figure 3 run\n\n- command: `{shlex.join(['python', 'scripts/table2.py', *sys.argv[1:]])}`\n"
-              f"- machine: {platform.processor() or platform.machine()}, {jax.device_count()} x "
+              f"- machine: {cpu_name()} ({os.cpu_count()} cores), {jax.device_count()} x "
               f"{device.device_kind} ({device.platform})\n- budget: {args.env_steps:,} env steps per run unless an "
               f"--override says otherwise (see the budget table)\n"
               f"- env backend: {args.env_backend} ({BACKENDS[args.env_backend]})\n"

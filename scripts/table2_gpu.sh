@@ -52,6 +52,6 @@ done
 wait
 new=$(comm -13 <(echo "$before") <(cd "$table/runs" && ls -d ./*/metrics.csv 2>/dev/null) \
   | sed 's|^\./\(.*\)/metrics.csv$|runs/\1|')
-[ -n "$new" ] && tar czf "$out/table2_runs.tgz" -C "$table" --exclude=.checkpoints $new
+[ -n "$new" ] && tar czf "$out/table2_runs.tgz" -C "$table" --exclude=.checkpoints --exclude=policy.npz $new
 python3 scripts/table2.py "${args[@]}" --envs "${envs[@]}" --report-only >> "$out/table2_gpu.log" 2>&1
 echo "new cells: $new" >> "$out/table2_gpu.log"

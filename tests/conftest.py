@@ -12,6 +12,8 @@ if "JAX_COMPILATION_CACHE_DIR" not in os.environ:  # the controller; its workers
     os.environ.update(JAX_COMPILATION_CACHE_DIR=_cache, JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0",
                       JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES="0")
 
+os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering (vrmpo.render), before mujoco is imported
+
 import pytest
 from hydra import compose, initialize_config_dir
 

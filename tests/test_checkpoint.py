@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from vrmpo import train
+from vrmpo import saved_policy, train
 from vrmpo.checkpoint import DIRECTORY, Checkpoints
 from vrmpo.config import ConfigError
 from vrmpo.results import INCOMPLETE_FILE, METRICS_FILE, RUN_FILE, Stopped
@@ -117,6 +117,9 @@ def test_divergence_stops_those_runs_marks_their_rows_and_names_them(run_config,
     assert sorted((r["seed"], r["p"]) for r in record["diverged"]) == [(0, 1.5), (0, 8.0), (1, 1.5), (1, 8.0)]
     assert pd.read_csv(tmp_path / METRICS_FILE).status.value_counts().to_dict() == frame.status.value_counts(
     ).to_dict()
+    saved = saved_policy.load(tmp_path / saved_policy.POLICY_FILE)  # diverged members kept, marked, finite
+    assert ((saved.diverged > 0) == (saved.lr > 1)).all() and len(saved) == 8
+    assert all(np.isfinite(leaf).all() for leaf in saved.leaves if leaf.dtype.kind == "f")
 
 
 def test_a_grid_whose_every_run_diverges_stops_early(run_config, tmp_path):

@@ -62,9 +62,9 @@ def test_a_multirun_whose_jobs_share_seeds_is_refused_before_anything_runs(args,
     assert len(res.stderr.splitlines()) == 1 and not (tmp_path / "sweep").exists()
 
 
-@pytest.mark.parametrize("command", ["vrmpo-train", "vrmpo-report"])
+@pytest.mark.parametrize("command", ["vrmpo-train", "vrmpo-report", "vrmpo-eval"])
 def test_version(command, tmp_path):
-    module = "vrmpo.cli" if command == "vrmpo-train" else "vrmpo.report"
+    module = {"vrmpo-train": "vrmpo.cli", "vrmpo-report": "vrmpo.report", "vrmpo-eval": "vrmpo.evaluate"}[command]
     code = f"import sys; sys.argv[0] = {command!r}; from {module} import main; main()"
     res = subprocess.run([sys.executable, "-c", code, "--version"], capture_output=True, text=True, check=False,
                          cwd=tmp_path)

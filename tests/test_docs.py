@@ -1,9 +1,9 @@
-"""Every ``vrmpo-train`` and ``vrmpo-report`` example in README.md and docs/ works as written.
+"""Every ``vrmpo-train``, ``vrmpo-report`` and ``vrmpo-eval`` example in README.md and docs/ works as written.
 
 Each example's config is composed and checked as ``vrmpo-train`` checks it (every job of a multirun, the
 overlapping-seeds check included). The examples that train on the CPU in seconds are then run for real,
-in the pages' order and in one working directory, the reports last (so ``vrmpo-report runs/demo``
-reads what ``vrmpo-train hydra.run.dir=runs/demo`` wrote), with their budgets cut to a few epochs. The
+in the pages' order and in one working directory, the reports and evaluations last (so ``vrmpo-report
+runs/demo`` reads what ``vrmpo-train hydra.run.dir=runs/demo`` wrote), with their budgets cut to a few epochs. The
 MJX examples (a minute of compiling each on the CPU; MJX training is covered by test_checkpoint_mjx.py)
 and those in ``NOT_HERE`` are checked without training.
 """
@@ -27,7 +27,8 @@ from vrmpo.config import from_hydra
 
 ROOT = Path(__file__).resolve().parents[1]
 PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
-TOOLS = {"vrmpo-train": [sys.executable, "-m", "vrmpo.cli"], "vrmpo-report": [sys.executable, "-m", "vrmpo.report"]}
+TOOLS = {"vrmpo-train": [sys.executable, "-m", "vrmpo.cli"], "vrmpo-report": [sys.executable, "-m", "vrmpo.report"],
+         "vrmpo-eval": [sys.executable, "-m", "vrmpo.evaluate"]}
 PLACEHOLDERS = {"RUNS": "runs/demo", "RUNS_DIR": "runs/demo"}  # what a page names in the abstract
 # checked, not run: launchers with tests of their own (test_launchers.py), the whole Figure 2 preset (15 jobs;
 # test_cli.py runs it), and a split across more devices than the CPU has
@@ -127,8 +128,9 @@ def _has(cfg, key: str) -> bool:
 
 @pytest.mark.slow
 def test_the_cpu_examples_run_as_written(tmp_path):
-    """In one working directory: every page's training examples in order, then the reports, which read them."""
-    order = sorted((e for e in EXAMPLES if _cheap(e[2])), key=lambda e: e[2][0] == "vrmpo-report")
+    """In one working directory: every page's training examples in order, then the reports and evaluations,
+    which read them."""
+    order = sorted((e for e in EXAMPLES if _cheap(e[2])), key=lambda e: e[2][0] != "vrmpo-train")
     for page, env, argv in order:
         command = [*TOOLS[argv[0]], *argv[1:], *_tiny(argv)]
         res = subprocess.run(command, cwd=tmp_path, env={**os.environ, **env}, capture_output=True, text=True,

@@ -15,7 +15,7 @@ import pandas as pd
 import pytest
 
 from vrmpo import envs, episodes
-from vrmpo.envs.gymnasium_mujoco import IDS, _seed
+from vrmpo.envs.gymnasium_mujoco import IDS, reset_seed
 
 HORIZON = 40  # short, so that the scripted steps cross the time limit as well as terminations
 
@@ -27,7 +27,7 @@ def _reference(name: str, key: jax.Array, actions: np.ndarray, horizon: int):
     out = {k: [] for k in ("next_obs", "obs", "reward", "terminated", "done", "ended_return")}
     for i in range(e):
         env = gymnasium.make(IDS[name], max_episode_steps=horizon)
-        env.reset(seed=_seed(np.asarray(keys[i])))
+        env.reset(seed=reset_seed(np.asarray(keys[i])))
         ret, col = 0.0, {k: [] for k in out}
         for t in range(steps):
             o, r, term, trunc, _ = env.step(actions[t, i].astype(np.float64))
@@ -110,7 +110,7 @@ def test_evaluation_episodes_match_gymnasium_and_hold_ended_envs():
     env = envs.make("inverted_pendulum", backend="gymnasium", horizon=HORIZON)
     w = jnp.asarray([0.5, 2.0, 0.3, 0.4])  # a linear policy that balances for a while, then falls in some episodes
 
-    def act(obs):
+    def act(obs, key=None):
         return jnp.clip(obs @ w, -3.0, 3.0)[:, None]
 
     key = jax.random.key(5)
@@ -118,14 +118,14 @@ def test_evaluation_episodes_match_gymnasium_and_hold_ended_envs():
     rets, lengths = [], []
     for k in jax.random.key_data(jax.random.split(key, 4)):
         g = gymnasium.make(IDS["inverted_pendulum"], max_episode_steps=HORIZON)
-        obs, total, t, end = g.reset(seed=_seed(np.asarray(k)))[0], 0.0, 0, False
+        obs, total, t, end = g.reset(seed=reset_seed(np.asarray(k)))[0], 0.0, 0, False
         while not end:
             obs, r, term, trunc, _ = g.step(np.asarray(act(jnp.asarray(obs[None], jnp.float32))[0], np.float64))
             total, t, end = total + r, t + 1, term or trunc
         rets.append(total)
         lengths.append(t)
-    np.testing.assert_allclose(ret, np.mean(rets), rtol=1e-5)
-    np.testing.assert_allclose(length, np.mean(lengths))
+    np.testing.assert_allclose(ret, rets, rtol=1e-5)
+    np.testing.assert_allclose(length, lengths)
 
 
 CLI = [sys.executable, "-m", "vrmpo.cli"]

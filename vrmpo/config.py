@@ -99,6 +99,7 @@ class RunConfig:
     resume: bool
     devices: int | None  # the grid is split across this many of the visible devices; None: all of them
     key: str  # sha256 of the whole composed config but resume and checkpoint.every: what identifies a result
+    composed: str  # the whole composed config, resolved, as JSON: what rebuilds this run (vrmpo-eval)
 
     @property
     def seeds(self) -> range:
@@ -505,6 +506,7 @@ def _run_config(cfg: DictConfig) -> RunConfig:
         resume=_flag(cfg, "resume"),
         devices=_devices(cfg, env),
         key=config_key(cfg),
+        composed=json.dumps(OmegaConf.to_container(cfg, resolve=True), sort_keys=True),
     )
     run.static()  # checks the budget covers one epoch
     return run

@@ -72,8 +72,9 @@ def _host_step(env, envs: Envs, action: jax.Array) -> Step:
                 jnp.sum(done))
 
 
-def evaluate(env, act: Callable[[jax.Array], jax.Array], key: jax.Array, episodes: int, horizon: int):
-    """Mean return and length of ``episodes`` fresh episodes of ``act(obs [n, ...]) -> action [n, ...]``.
+def evaluate(env, act: Callable[[jax.Array, jax.Array], jax.Array], key: jax.Array, episodes: int, horizon: int):
+    """Returns [n] and lengths [n] of ``episodes`` = n fresh episodes of ``act(obs [n, ...], key) -> action
+    [n, ...]`` (the key is fresh at every step; deterministic policies ignore it).
 
     The loop stops once every episode has ended (or at ``horizon``).
     """
@@ -86,26 +87,53 @@ def evaluate(env, act: Callable[[jax.Array], jax.Array], key: jax.Array, episode
 
     def body(c):
         t, obs, state, alive, ret, length = c
-        next_obs, state_new, reward, terminated = jax.vmap(env.step)(
-            jax.random.split(jax.random.fold_in(key, t), episodes), state, act(obs))
-        return (t + 1, select_rows(alive, next_obs, obs), select_rows(alive, state_new, state), alive & ~terminated,
-                ret + reward * alive, length + alive)
+        obs, state, alive, reward = _advance(env, act, key, t, obs, state, alive)
+        return t + 1, obs, state, alive, ret + reward, length + c[3]
 
     zeros = jnp.zeros(episodes)
     c = jax.lax.while_loop(running, body, (jnp.zeros([], jnp.int32), obs, state, jnp.ones(episodes, bool),
                                            zeros, zeros))
-    return jnp.mean(c[4]), jnp.mean(c[5])
+    return c[4], c[5]
+
+
+def record(env, act, key: jax.Array, episodes: int, horizon: int, view: Callable):
+    """The episodes of ``evaluate`` (the same keys, so the same episodes) as ``view(state)`` at every step:
+    (views [horizon + 1, n, ...] from the reset on, alive [horizon + 1, n] bool, returns [n]). Not for
+    envs on the host."""
+    obs, state = jax.vmap(env.reset)(jax.random.split(key, episodes))
+
+    def body(c, t):
+        obs, state, alive, ret = c
+        obs, state, alive_next, reward = _advance(env, act, key, t, obs, state, alive)
+        return (obs, state, alive_next, ret + reward), (jax.vmap(view)(state), alive_next)
+
+    first = (jax.vmap(view)(state), jnp.ones(episodes, bool))
+    (_, _, _, ret), (views, alive) = jax.lax.scan(body, (obs, state, first[1], jnp.zeros(episodes)),
+                                                  jnp.arange(horizon))
+    join = lambda a, b: jnp.concatenate([a[None], b])
+    return jax.tree.map(join, first[0], views), join(first[1], alive), ret
+
+
+def _advance(env, act, key, t, obs, state, alive):
+    """Step ``t`` of the evaluation episodes: the live ones step, the ended ones are held. Returns (obs, state,
+    alive, reward [n], 0 where held)."""
+    n = obs.shape[0]
+    step_key = jax.random.fold_in(key, t)
+    next_obs, state_new, reward, terminated = jax.vmap(env.step)(
+        jax.random.split(step_key, n), state, act(obs, jax.random.fold_in(step_key, 1)))
+    return (select_rows(alive, next_obs, obs), select_rows(alive, state_new, state), alive & ~terminated,
+            reward * alive)
 
 
 def _host_evaluate(env, act, key: jax.Array, episodes: int, horizon: int):
     obs, slots = jax.vmap(lambda k: env.host_reset(k, "eval"))(jax.random.split(key, episodes))
 
-    def body(c, _):
+    def body(c, t):
         obs, alive, ret, length = c
         next_obs, _, reward, terminated, truncated = jax.vmap(lambda s, a: env.host_step(s, a, "eval"))(
-            slots, act(obs))
+            slots, act(obs, jax.random.fold_in(key, t)))
         return (next_obs, alive & ~(terminated | truncated), ret + reward * alive, length + alive), None
 
     zeros = jnp.zeros(episodes)
-    (_, _, ret, length), _ = jax.lax.scan(body, (obs, jnp.ones(episodes, bool), zeros, zeros), None, length=horizon)
-    return jnp.mean(ret), jnp.mean(length)
+    (_, _, ret, length), _ = jax.lax.scan(body, (obs, jnp.ones(episodes, bool), zeros, zeros), jnp.arange(horizon))
+    return ret, length

@@ -20,7 +20,7 @@ import pandas as pd
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from vrmpo.results import atomic, read_runs, version, write_csv
+from vrmpo.results import METRICS_FILE, atomic, read_runs, version, write_csv
 
 CONFIG_COLUMNS = ("env", "backend", "algo", "form", "estimator", "gradient", "actor_loss", "mirror", "step_size", "p",
                   "lr", "gamma")
@@ -307,6 +307,24 @@ def families(frame: pd.DataFrame, metric: str | None, x: str | None) -> list[tup
     return out
 
 
+def policies(root: Path, keys: Sequence[str]) -> pd.DataFrame:
+    """Where each configuration's saved policies are: one row per configuration (``keys``) with the
+    ``policy.npz`` files (relative to ``root``, ';'-joined) of the runs that trained it."""
+    from vrmpo.saved_policy import POLICY_FILE
+
+    rows = []
+    for metrics in sorted(Path(root).rglob(METRICS_FILE)):
+        if (metrics.parent / POLICY_FILE).is_file():
+            frame = pd.read_csv(metrics, usecols=lambda c: c in keys)
+            for config in frame.drop_duplicates().to_dict("records"):
+                rows.append({**config, "policies": os.path.relpath(metrics.parent / POLICY_FILE, root)})
+    if not rows:
+        return pd.DataFrame(columns=[*keys, "policies"])
+    table = pd.DataFrame(rows)
+    present = [k for k in keys if k in table]
+    return table.groupby(present, dropna=False, sort=True).policies.agg(";".join).reset_index()
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     parser = _parser()
     args = parser.parse_args(argv)
@@ -354,6 +372,12 @@ def _report(parser, args, frame: pd.DataFrame, metric: str, x: str, out: Path) -
         curve = per_env(finite, lambda runs: curves(runs, metric, x)).merge(shown[keys], on=keys)
         # hue from every config, not just the best: the best lr of each p is worth a label.
         written.append(plot_curves(curve, out / "curves.png", hue=_hue(table, "env"), x=x, ylabel=metric))
+    saved = policies(args.runs_dir, keys)
+    if not saved.empty:
+        text = saved.to_markdown(index=False, floatfmt=FLOAT_FORMAT)
+        with atomic(out / "policies.md") as tmp:
+            tmp.write_text(text + "\n")
+        written.append(out / "policies.md")
     for path in written:
         print(f"wrote {path}")
     columns = ["env", *_hue(table, "env")]
@@ -364,6 +388,9 @@ def _report(parser, args, frame: pd.DataFrame, metric: str, x: str, out: Path) -
         named = [c for c in ("env", "algo", "p", "lr", *_varying(gone)) if c in gone]
         print(gone[list(dict.fromkeys(named)) + ["seed", "last_iteration"]].to_string(
             index=False, float_format=lambda v: f"{v:{FLOAT_FORMAT}}"))
+    if not saved.empty:
+        shown_saved = saved[[c for c in ["env", *_hue(table, "env"), "policies"] if c in saved]]
+        print(f"saved policies (vrmpo-eval RUN_DIR plays them):\n{shown_saved.to_string(index=False)}")
     if metric in NOISY:
         print(f"note: {metric} is {NOISY[metric]}, so its max-average, the largest point of a noisy mean curve, "
               f"is biased upward by that noise; final_mean averages it over the final window instead")

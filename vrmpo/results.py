@@ -125,6 +125,19 @@ def version() -> str:
     return importlib.metadata.version("vrmpo")
 
 
+def cpu_name() -> str:
+    """The host CPU's model name (/proc/cpuinfo), else what ``platform`` knows."""
+    import platform
+
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
 def provenance() -> dict:
     """What made a result: the package version, the git commit of the checkout it ran from (None when
     installed from a wheel; ``dirty`` if it had uncommitted changes), jax's version, backend and devices."""
@@ -148,10 +161,12 @@ def provenance() -> dict:
             "devices": [d.device_kind for d in jax.devices()]}
 
 
-def write_record(out_dir: str | os.PathLike, key: str, config: dict, diverged: list[dict], timing: dict) -> Path:
-    """Marks ``out_dir/metrics.csv`` complete (written after it, atomically): the results of ``key``, with
-    how they were computed (``timing``: devices, compile and run seconds; ``provenance``)."""
-    record = {"key": key, "metrics": METRICS_FILE, "diverged": diverged, "timing": timing,
+def write_record(out_dir: str | os.PathLike, key: str, config: dict, diverged: list[dict], timing: dict,
+                 policy: str | None = None) -> Path:
+    """Marks ``out_dir/metrics.csv`` (and the saved ``policy`` file beside it) complete, written after them,
+    atomically: the results of ``key``, with how they were computed (``timing``: devices, compile and run
+    seconds; ``provenance``)."""
+    record = {"key": key, "metrics": METRICS_FILE, "policy": policy, "diverged": diverged, "timing": timing,
               "provenance": provenance(), "config": config}
     return write_text(Path(out_dir) / RUN_FILE, json.dumps(record, indent=1, default=str) + "\n")
 

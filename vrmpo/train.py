@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import contextlib
 import itertools
+import json
 import sys
 import time
 from dataclasses import asdict, dataclass, replace
@@ -17,7 +18,7 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
-from vrmpo import envs, policies, shard
+from vrmpo import envs, policies, saved_policy, shard
 from vrmpo.algos import loop, pg
 from vrmpo.algos.forms import EPOCH_FORMS
 from vrmpo.checkpoint import Checkpoints
@@ -35,6 +36,7 @@ from vrmpo.results import (
     write_csv,
     write_record,
 )
+from vrmpo.saved_policy import POLICY_FILE
 
 
 @dataclass(frozen=True)
@@ -63,12 +65,18 @@ def make_grid(run: RunConfig) -> Grid:
     return Grid(seeds.astype(np.int64), p.astype(np.float32), lr.astype(np.float32), run.env.gamma)
 
 
-def build(run: RunConfig) -> tuple[loop.Program, object]:
-    """Returns (program, static): see ``vrmpo.algos.loop.Program``, ``pg.make_train`` and ``off_policy.make_train``."""
+def make_env(run: RunConfig):
+    """The run's env, as its config names it."""
     try:
-        env = envs.make(run.env.name, **run.env.options)
+        return envs.make(run.env.name, **run.env.options)
     except ValueError as e:
         raise ConfigError(str(e)) from None
+
+
+def build(run: RunConfig, env=None) -> tuple[loop.Program, object]:
+    """Returns (program, static): see ``vrmpo.algos.loop.Program``, ``pg.make_train`` and ``off_policy.make_train``.
+    ``env``: the run's (``make_env``), made here if not given."""
+    env = make_env(run) if env is None else env
     static = run.static()
     if run.algo.form in EPOCH_FORMS:
         return EPOCH_FORMS[run.algo.form].make_train(static, env), static
@@ -192,12 +200,39 @@ def run(run: RunConfig, out_dir: str | Path, echo=None, root: str | Path | None 
     (out_dir / RUN_FILE).unlink(missing_ok=True)  # the record of what was here: until the new one, incomplete
     path = write_csv(frame, out_dir / METRICS_FILE)
     (out_dir / INCOMPLETE_FILE).unlink(missing_ok=True)
+    saving = time.perf_counter()
+    policy = save_policy(out_dir / POLICY_FILE, run, built, grid, split.take(state))
     timing = {"devices": split.devices, "platform": split.platform, "padded_runs": split.padded,
-              "compile_s": round(compile_s, 3), "run_s": round(run_s, 3), "chunks_run": ran}
-    write_record(out_dir, run.key, asdict(run), diverged_runs(frame), timing)
+              "compile_s": round(compile_s, 3), "run_s": round(run_s, 3), "chunks_run": ran,
+              "policy_write_s": round(time.perf_counter() - saving, 3), "policy_bytes": policy.stat().st_size}
+    config = asdict(run) | {"composed": json.loads(run.composed)}
+    write_record(out_dir, run.key, config, diverged_runs(frame), timing, policy=POLICY_FILE)
     store.clear()
     echo(summary(run, frame, compile_s, run_s, path))
     return frame
+
+
+def policy_meta(run: RunConfig, static, env) -> dict:
+    """What a saved policy records besides its arrays (``vrmpo.saved_policy``)."""
+    sizes = ({"action_size": env.action_size, "action_high": env.action_high} if hasattr(env, "action_size")
+             else {"num_actions": env.num_actions})
+    hidden = getattr(static, "hidden", None) or run.env.policy_options.get("hidden")
+    return {"env": run.env.name, "backend": envs.backend(run.env), "algo": run.algo.name, "form": run.algo.form,
+            "policy": run.env.policy if run.algo.form == "trajectory" else None,
+            "obs_size": int(getattr(env, "obs_size", 0)) or None, **sizes,
+            "hidden": list(hidden) if hidden is not None else None, "key": run.key,
+            "config": json.loads(run.composed)}
+
+
+def save_policy(path: Path, run: RunConfig, built: _Built, grid: Grid, state: loop.State) -> Path:
+    """Writes the final learner of every member of ``state`` (unpadded) to ``path`` (``vrmpo.saved_policy``)."""
+    state = jax.device_get(state)
+    eval_key = None
+    if run.algo.form in EPOCH_FORMS:  # the last epoch's evaluation key, to repeat that evaluation exactly
+        last = jax.vmap(lambda k: loop.split_epoch_key(k[-1])[1])(state.epoch_keys)
+        eval_key = np.asarray(jax.random.key_data(last))
+    return saved_policy.save(path, policy_meta(run, built.static, built.env), grid.seeds, grid.p, grid.lr,
+                             np.asarray(state.diverged), eval_key, loop.learner(state.carry))
 
 
 @dataclass
@@ -207,6 +242,7 @@ class _Built:
 
     program: loop.Program
     static: object
+    env: object
     length: int  # epochs per chunk
     num_chunks: int
     init: object
@@ -221,14 +257,15 @@ _LAST: dict[str, _Built] = {}  # the last config's, so that a run resumed (or re
 def _built(run: RunConfig, grid: Grid, split: shard.Split) -> _Built:
     """The program of ``run``, traced once per process for every run that differs from it only in its seeds,
     ``resume`` or ``checkpoint.every`` (which enter as arguments or not at all)."""
-    token = repr((replace(run, seed=0, resume=False, checkpoint_every=0, key=""), split.devices))
+    token = repr((replace(run, seed=0, resume=False, checkpoint_every=0, key="", composed=""), split.devices))
     if token in _LAST:
         return _LAST[token]
-    program, static = build(run)
+    env = make_env(run)
+    program, static = build(run, env)
     length, num_chunks = chunking(program.epochs, run.chunks)
     template = jax.eval_shape(program.init, grid.keys(), grid.hparams())
     _LAST.clear()
-    _LAST[token] = _Built(program, static, length, num_chunks, split.init(program), template)
+    _LAST[token] = _Built(program, static, env, length, num_chunks, split.init(program), template)
     return _LAST[token]
 
 

@@ -48,7 +48,7 @@ class State(NamedTuple):
     epoch: jax.Array  # [] int32: epochs done
 
 
-def _learner(carry):
+def learner(carry):
     """The part of a carry that must stay finite: the learner (params, optimiser and estimator states) of
     the epoch forms' ``Carry``, or the trajectory form's whole (params, opt_state)."""
     return getattr(carry, "learner", carry)
@@ -83,6 +83,7 @@ class Program(NamedTuple):
     epoch: Callable
     summarise: Callable
     epochs: int  # K
+    act: Callable  # (learner(carry), obs [n, ...], key) -> action [n, ...] in the env's units: the evaluated policy
 
     def train(self, key: jax.Array, hp) -> dict[str, jax.Array]:
         """One run: each metric [K * per-epoch] (one entry per iteration, or per epoch)."""
@@ -112,7 +113,7 @@ class Program(NamedTuple):
             carry, metrics = jax.vmap(self.epoch, (0, 0, 0, None))(state.carry, hp, keys, k)
             steps, sound = jax.vmap(self.summarise)(metrics)
             stopped = state.diverged > 0
-            healthy = jax.vmap(lambda c: finite(_learner(c)))(carry) & sound
+            healthy = jax.vmap(lambda c: finite(learner(c)))(carry) & sound
             carry = jax.vmap(_select)(stopped, state.carry, carry)
             diverged = jnp.where(stopped | healthy, state.diverged, k + 1)
             env_steps = state.env_steps + jnp.where(stopped, 0, steps.astype(jnp.int32))
@@ -141,11 +142,17 @@ def ended_mean(return_sum: jax.Array, ended: jax.Array) -> tuple[jax.Array, jax.
     return jnp.where(count > 0, jnp.sum(return_sum) / jnp.maximum(count, 1), jnp.nan), count
 
 
-def epoch_program(start: Callable, epoch: Callable, schedule: Schedule) -> Program:
-    """The ``Program`` of an evaluated epoch loop (metrics with ``eval_return_mean``), each metric one
-    value per epoch."""
+def split_epoch_key(key: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """An evaluated epoch's key as (its steps' key, its evaluation's key)."""
+    steps_key, eval_key = jax.random.split(key)
+    return steps_key, eval_key
+
+
+def epoch_program(start: Callable, epoch: Callable, schedule: Schedule, act: Callable) -> Program:
+    """The ``Program`` of an evaluated epoch loop (metrics with ``eval_return_mean``, the mean of
+    ``act``'s episodes with the key ``split_epoch_key(epoch key)[1]``), each metric one value per epoch."""
 
     def summarise(metrics):  # the training means and losses are NaN where nothing ended or learnt yet
         return jnp.int32(schedule.steps_per_epoch), jnp.isfinite(metrics["eval_return_mean"])
 
-    return Program(start, epoch, summarise, schedule.epochs)
+    return Program(start, epoch, summarise, schedule.epochs, act)

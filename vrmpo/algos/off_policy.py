@@ -78,6 +78,10 @@ def make_train(static, env, agent: Agent):
     high = env.action_high
     warmup = start_iterations(static)
 
+    def act(learner, obs, key):
+        del key  # deterministic
+        return agent.act(learner, obs) * high
+
     def start(key: jax.Array, hp):
         agent_key, env_key, key = jax.random.split(key, 3)
         envs = episodes.reset(env, env_key, static.num_envs)
@@ -111,23 +115,23 @@ def make_train(static, env, agent: Agent):
 
     def epoch(carry: Carry, hp, key: jax.Array, k):
         """``iterations`` iterations, then the evaluation; ``k`` is the epoch index."""
-        steps_key, eval_key = jax.random.split(key)
+        steps_key, eval_key = loop.split_epoch_key(key)
         index = k * static.iterations + jnp.arange(static.iterations)
         carry, (return_sum, ended, critic_loss, q) = jax.lax.scan(
             lambda c, xs: iteration(c, hp, xs[1], xs[0]), carry,
             (index, jax.random.split(steps_key, static.iterations)))
         eval_return, eval_length = episodes.evaluate(
-            env, lambda obs: agent.act(carry.learner, obs) * high, eval_key, static.eval_episodes, static.horizon)
+            env, lambda obs, key: act(carry.learner, obs, key), eval_key, static.eval_episodes, static.horizon)
         train_return, count = loop.ended_mean(return_sum, ended)
         metrics = {
             "env_steps": (k + 1) * static.steps_per_epoch,
             "train_return_mean": train_return,
             "train_episodes": count,
-            "eval_return_mean": eval_return,
-            "eval_length_mean": eval_length,
+            "eval_return_mean": jnp.mean(eval_return),
+            "eval_length_mean": jnp.mean(eval_length),
             "critic_loss": jnp.nanmean(critic_loss),
             "q_mean": jnp.nanmean(q),
         }
         return carry, metrics
 
-    return loop.epoch_program(start, epoch, static)
+    return loop.epoch_program(start, epoch, static, act)

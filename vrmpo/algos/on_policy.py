@@ -265,26 +265,27 @@ def make_train(static: Static, env):
         learner = Learner(policy, value, policy_opt, value_opt_state, normaliser)
         return Carry(learner, envs), (jnp.sum(ended_return), jnp.sum(ended), value_loss, kl)
 
+    def act(learner: Learner, obs, key):
+        """The evaluation's action: the mean (argmax for discrete actions) of the policy on normalised obs."""
+        del key
+        return env_action(head.mode(head.out(learner.policy, learner.normaliser.apply(obs, norm))))
+
     def epoch(carry: Carry, hp: HParams, key: jax.Array, k):
-        steps_key, eval_key = jax.random.split(key)
+        steps_key, eval_key = loop.split_epoch_key(key)
         carry, (return_sum, ended, value_loss, kl) = jax.lax.scan(
             lambda c, key: iteration(c, hp, key), carry, jax.random.split(steps_key, static.iterations))
-        learner = carry.learner
-
-        def act(obs):
-            return env_action(head.mode(head.out(learner.policy, learner.normaliser.apply(obs, norm))))
-
-        eval_return, eval_length = episodes.evaluate(env, act, eval_key, static.eval_episodes, static.horizon)
+        eval_return, eval_length = episodes.evaluate(env, lambda obs, key: act(carry.learner, obs, key), eval_key,
+                                                     static.eval_episodes, static.horizon)
         train_return, count = loop.ended_mean(return_sum, ended)
         metrics = {
             "env_steps": (k + 1) * static.steps_per_epoch,
             "train_return_mean": train_return,
             "train_episodes": count,
-            "eval_return_mean": eval_return,
-            "eval_length_mean": eval_length,
+            "eval_return_mean": jnp.mean(eval_return),
+            "eval_length_mean": jnp.mean(eval_length),
             "critic_loss": jnp.mean(value_loss),
             "kl": jnp.mean(kl),
         }
         return carry, metrics
 
-    return loop.epoch_program(start, epoch, static)
+    return loop.epoch_program(start, epoch, static, act)

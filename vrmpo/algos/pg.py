@@ -87,7 +87,12 @@ def make_train(static: Static, env, policy, exact_objective: Callable | None = N
     def summarise(metrics):  # metrics of one epoch, each [m]: all of them must be finite
         return jnp.sum(metrics["steps"]), loop.finite(metrics)
 
-    return loop.Program(start, epoch, summarise, static.epochs)
+    def act(carry, obs, key):
+        """a ~ pi_theta(.|s) for each of obs [n, ...]: the softmax policy the method optimises."""
+        logits = jax.vmap(policy.logits, (None, 0))(carry[0], obs)
+        return jax.random.categorical(key, logits).astype(jnp.int32)
+
+    return loop.Program(start, epoch, summarise, static.epochs, act)
 
 
 def _transforms(static: Static, hp: HParams):

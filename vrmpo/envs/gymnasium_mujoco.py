@@ -35,7 +35,7 @@ def make(env_id: str, horizon: int) -> gymnasium.Env:
         return gymnasium.make(env_id, max_episode_steps=horizon)
 
 
-def _seed(key_data: np.ndarray) -> int:
+def reset_seed(key_data: np.ndarray) -> int:
     """A reset seed from a key's two uint32 words."""
     return int(key_data[0]) << 32 | int(key_data[1])
 
@@ -53,7 +53,7 @@ class _Pool:
         keys = np.asarray(key_data).reshape(-1, 2)
         while len(self.envs) < len(keys):
             self.envs.append(make(self.env_id, self.horizon))
-        obs = np.stack([self.envs[i].reset(seed=_seed(k))[0] for i, k in enumerate(keys)])
+        obs = np.stack([self.envs[i].reset(seed=reset_seed(k))[0] for i, k in enumerate(keys)])
         self.ended = np.zeros(len(keys), bool)
         shape = key_data.shape[:-1]
         return obs.reshape(*shape, -1).astype(np.float32), np.arange(len(keys), dtype=np.int32).reshape(shape)

@@ -33,6 +33,13 @@ class BraxEnv:
         # abstract shape needs none
         self.obs_size = int(jax.eval_shape(self._env.reset, jax.random.key(0)).obs.shape[-1])
         self.action_size = int(self._env.action_size)
+        self.mj_model = self._env.sys.mj_model  # what vrmpo.render draws
+        self.dt = float(self._env.dt)  # seconds of simulated time per step
+
+    @staticmethod
+    def qpos(state):
+        """The joint positions of a state: all a frame of the episode needs."""
+        return state.pipeline_state.qpos
 
     def reset(self, key: jax.Array):
         state = self._env.reset(key)
