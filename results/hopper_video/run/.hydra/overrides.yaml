@@ -1,0 +1,5 @@
+- env=hopper
+- env.backend=gymnasium
+- algo=ppo
+- budget.env_steps=200000
+- num_seeds=3
