@@ -1,19 +1,21 @@
-"""Checkpoint and resume on MJX tasks, whose brax states carry zero-size leaves: every task with one
-algorithm, and one task with every algorithm of Table 2. Each case trains whole once, is stopped
-after its first save, and is resumed; the resumed CSV must equal the uninterrupted one byte for byte.
-The three runs of a case share one compile (the session's persistent compilation cache)."""
+"""Checkpoint and resume on MJX tasks, whose brax states carry zero-size leaves: Hopper (contacts, a
+termination) with PPO, and InvertedPendulum with every algorithm of Table 2. Every MJX task's state
+is the same brax ``State`` over mjx ``Data``, only its sizes differ, and the leaf kinds are checked
+one by one below, so the other tasks would repeat these cases at a compile each. Each case trains whole
+once, is stopped after its first save, and is resumed; the resumed CSV must equal the uninterrupted one
+byte for byte. The three runs of a case share one compile (the session's persistent compilation cache)."""
 
 import jax
 import numpy as np
 import pytest
 from budgets import ALGOS, TINY
 
-from vrmpo import envs, train
+from vrmpo import train
 from vrmpo.checkpoint import DIRECTORY, Checkpoints
 from vrmpo.config import ConfigError
 from vrmpo.results import METRICS_FILE
 
-CASES = sorted({*((name, "ppo") for name in envs.MUJOCO), *(("inverted_pendulum", algo) for algo in ALGOS)})
+CASES = sorted({("hopper", "ppo"), *(("inverted_pendulum", algo) for algo in ALGOS)})
 
 
 def _stop_after(progress_lines: int):
