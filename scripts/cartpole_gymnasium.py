@@ -2,9 +2,10 @@
 CartPole-v1: the same saved policies, the same number of episodes in each.
 
 Usage: python scripts/cartpole_gymnasium.py [--out results/cartpole_gymnasium] [--episodes 50]
+                                            [--trajectories N]
 
 Trains ``vrmpo-train env=cartpole`` (the default algo, VRMPO, with its tuned CartPole settings and the
-default seeds and budget) into OUT/run unless a complete run is there, then runs
+default seeds and budget, or N trajectories per seed) into OUT/run unless a complete run is there, then runs
 ``vrmpo-eval OUT/run --seed 0`` in gymnax and with ``--env-backend gymnasium``, and writes
 OUT/compare.md: per member, mean ± std of the returns in each env, the difference and its standard
 error, and OUT/README.md with the commands and the machine.
@@ -33,11 +34,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", type=Path, default=Path("results/cartpole_gymnasium"))
     parser.add_argument("--episodes", type=int, default=50)
+    parser.add_argument("--trajectories", type=int, help="budget.trajectories (default: the config's)")
     args = parser.parse_args()
     run, start = args.out / "run", time.perf_counter()
     bin_dir = Path(sys.executable).parent
     if not (run / RUN_FILE).is_file():
-        sh(bin_dir / "vrmpo-train", "env=cartpole", f"hydra.run.dir={run}")
+        budget = [] if args.trajectories is None else [f"budget.trajectories={args.trajectories}"]
+        sh(bin_dir / "vrmpo-train", "env=cartpole", *budget, f"hydra.run.dir={run}")
     evals = {}
     for backend in ("run", "gymnasium"):
         where = args.out / f"eval_{'gymnax' if backend == 'run' else backend}"
@@ -61,7 +64,8 @@ def main() -> None:
         "# A CartPole policy in gymnax and in Gymnasium\n\n"
         f"- command: `{shlex.join(['python', 'scripts/cartpole_gymnasium.py', *sys.argv[1:]])}`\n"
         f"- machine: {cpu}, CPU only; {time.perf_counter() - start:.0f} s for this call\n"
-        f"- the run: `vrmpo-train env=cartpole` (VRMPO's Algorithm 2 with conf/tuned/cartpole_vrmpo.yaml), in run/\n"
+        f"- the run: `vrmpo-train env=cartpole{'' if args.trajectories is None else f' budget.trajectories={args.trajectories}'}`"
+        " (VRMPO's Algorithm 2 with conf/tuned/cartpole_vrmpo.yaml), in run/\n"
         f"- each member's saved policy (a sample of its softmax at each step) played {args.episodes} episodes in "
         "gymnax (`vrmpo-eval run --seed 0`) and in Gymnasium's CartPole-v1 (`--env-backend gymnasium`, "
         "episode i reset with seed i), in eval_gymnax/ and eval_gymnasium/\n\n"

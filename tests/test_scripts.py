@@ -13,6 +13,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import imageio.v3 as iio
 import numpy as np
 import pandas as pd
 import pytest
@@ -33,6 +34,7 @@ MAIN_OPTIONS = {
     "bench_td3_peer.py": ["--cleanrl", "--seeds", "--env-steps", "--start-steps", "--out"],
     "bench_rollout.py": ["--env", "--trajectories", "--iterations", "--repeats"],
     "bench_shard.py": ["--out", "--devices", "--env", "--trajectories", "--repeats"],
+    "cartpole_gymnasium.py": ["--out", "--episodes", "--trajectories"],
     "figure1_report.py": ["RUNS_DIR", "OUT_DIR"],
     "figure2_report.py": ["RUNS_DIR", "OUT_DIR"],
     "sample_complexity.py": ["--env", "--estimators", "--eps", "--cap0", "--seeds", "--out"],
@@ -40,7 +42,7 @@ MAIN_OPTIONS = {
                  "--report-only"],
 }
 CPU_SHELL = ["algorithm3_cpu.sh", "baselines_cpu.sh", "cartpole_defaults.sh", "figure1.sh", "figure2.sh",
-             "table2_cpu.sh"]  # table2_cpu.sh runs in test_gymnasium_mujoco.py
+             "hopper_video.sh", "table2_cpu.sh"]  # table2_cpu.sh runs in test_gymnasium_mujoco.py
 GPU_SHELL = ["gpu_bench.sh", "gpu_smoke.sh", "shard_gpu.sh", "table2_gpu.sh"]
 NETWORK_SHELL = ["wheelhouse.sh"]  # downloads every pinned wheel: only its argument handling runs here
 
@@ -249,6 +251,28 @@ def test_cartpole_defaults_sh(tmp_path):
     readme = (out / "README.md").read_text()
     assert "budget.trajectories=2000 num_seeds=2 budget.trajectories=32`" in readme  # the command as run
     assert (out / "curves.png").stat().st_size > 10_000
+
+
+@pytest.mark.slow
+def test_hopper_video_sh_trains_plays_again_and_renders(tmp_path):
+    out = shell("hopper_video.sh", tmp_path, "num_seeds=1", "env.horizon=30", "budget.env_steps=40",
+                "algo.epoch_steps=20", "algo.rollout_steps=20", "algo.update.minibatches=2",
+                "algo.value_minibatches=2", "algo.eval_episodes=2")
+    assert "(the keys of the run's last evaluation)" in out and "hopper_video.sh:" in out
+    last = pd.read_csv(tmp_path / "run" / "metrics.csv").eval_return_mean.iloc[-1]
+    np.testing.assert_allclose(pd.read_csv(tmp_path / "run" / "eval.csv")["return"].mean(), last, rtol=1e-6)
+    frames = iio.imread(tmp_path / "hopper.gif", index=None)
+    assert frames.shape == (number(r"(\d+) frames at 25 fps", out), 240, 320, 3)
+
+
+@pytest.mark.slow
+def test_cartpole_gymnasium_plays_one_policy_in_both_envs(tmp_path):
+    python("cartpole_gymnasium.py", "--out", tmp_path, "--episodes", "3", "--trajectories", "64")
+    evals = {b: pd.read_csv(tmp_path / f"eval_{b}" / "eval.csv") for b in ("gymnax", "gymnasium")}
+    assert {b: (set(e.backend), len(e)) for b, e in evals.items()} == {"gymnax": ({"gymnax"}, 24),
+                                                                       "gymnasium": ({"gymnasium"}, 24)}
+    assert "`vrmpo-train env=cartpole budget.trajectories=64`" in (tmp_path / "README.md").read_text()
+    assert "| gymnasium |" in (tmp_path / "compare.md").read_text()
 
 
 @pytest.mark.slow
