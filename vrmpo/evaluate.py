@@ -249,10 +249,13 @@ def _frames(job: Job, member: int, episode: int, episodes: int, seed: int | None
 
 
 def _gym_fps(gym_id: str) -> int:
+    """The steps per second of simulated time that gymnasium renders ``gym_id`` at."""
     import gymnasium
 
-    return gymnasium.spec(gym_id).kwargs.get("render_fps") or {
-        "CartPole-v1": 50, "Acrobot-v1": 15, "MountainCar-v0": 30, "Pendulum-v1": 30}[gym_id]
+    env = gymnasium.make(gym_id)
+    fps = env.metadata["render_fps"]
+    env.close()
+    return fps
 
 
 def _host_frames(job: Job, learner, key, episode: int, episodes: int):
