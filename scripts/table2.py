@@ -131,8 +131,11 @@ def run_all(args) -> list[Path]:
 
 
 def tables(frame: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """(max-average, final) as env x algo frames of numbers, and the cells as text."""
-    summary = report.per_env(frame, lambda runs: report.summary(runs, METRIC, x=X))
+    """(max-average, final) as env x algo frames of numbers, and the cells as text. Each cell's max-average is
+    over its own budget: cells of one env may have run different budgets (table2_cpu.sh)."""
+    summary = pd.concat([report.summary(runs.dropna(axis=1, how="all"), METRIC, x=X)
+                         for _, runs in frame.groupby(["env", "algo"])],
+                        ignore_index=True)
     last = frame[frame.epoch == frame.groupby(["env", "algo"]).epoch.transform("max")]
     final = last.groupby(["env", "algo"])[METRIC].agg(["mean", "std"])
     peak = summary.set_index(["env", "algo"])["max_average"]
