@@ -195,13 +195,20 @@ def _play(job: Job, episodes: int, seed: int | None, env):
     return np.asarray(returns), np.asarray(lengths)
 
 
+def _act_one(job: Job):
+    """The evaluated policy on one host observation, jitted: (learner, obs [...], key) -> action."""
+    import jax
+
+    return jax.jit(lambda learner, obs, key: job.program.act(learner, obs[None], key)[0])
+
+
 def _play_classic(job: Job, gym_id: str, episodes: int, seed: int | None):
     """(returns [M, n], lengths [M, n]) in ``gymnasium.make(gym_id)``, episode i reset with seed S + i."""
     import gymnasium
     import jax
 
     seed = 0 if seed is None else seed
-    act = jax.jit(lambda learner, obs, key: job.program.act(learner, obs[None], key)[0])
+    act = _act_one(job)
     env = gymnasium.make(gym_id, max_episode_steps=job.run.env.horizon)
     returns, lengths = np.zeros((len(job.members), episodes)), np.zeros((len(job.members), episodes))
     for m, g in enumerate(job.members):
@@ -267,10 +274,10 @@ def _host_frames(job: Job, learner, key, episode: int, episodes: int):
     env = make(job.env.env_id, job.static.horizon)
     reset_key = jax.random.key_data(jax.random.split(key, episodes)[episode])
     obs, _ = env.reset(seed=reset_seed(np.asarray(reset_key)))
-    act = jax.jit(lambda obs, k: job.program.act(learner, obs[None], k)[0])
+    act = _act_one(job)
     qpos, done, t = [env.unwrapped.data.qpos.copy()], False, 0
     while not done:
-        action = np.asarray(act(np.asarray(obs, np.float32), jax.random.fold_in(key, t)), np.float64)
+        action = np.asarray(act(learner, np.asarray(obs, np.float32), jax.random.fold_in(key, t)), np.float64)
         obs, _, terminated, truncated, _ = env.step(action)
         qpos.append(env.unwrapped.data.qpos.copy())
         done, t = terminated or truncated, t + 1
